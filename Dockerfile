@@ -1,0 +1,23 @@
+# RigCal on the virtual rig (or a rig file mounted at /config/rig.toml), data on a volume at /data.
+FROM python:3.11-slim-bookworm
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    RIGCAL_DATA_DIR=/data \
+    RIGCAL_HOST=0.0.0.0 \
+    RIGCAL_PORT=8000
+
+WORKDIR /app
+COPY pyproject.toml README.md alembic.ini ./
+COPY backend ./backend
+COPY migrations ./migrations
+COPY frontend ./frontend
+RUN pip install --no-cache-dir -e . \
+    && useradd --system --home /app rigcal \
+    && mkdir -p /data && chown rigcal /data
+
+USER rigcal
+VOLUME ["/data"]
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s CMD python -c "import urllib.request;urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health')"
+CMD ["rigcal", "serve"]

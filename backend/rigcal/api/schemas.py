@@ -1,0 +1,123 @@
+"""Request and response schemas; names say which way the data flows (…Create in, …Read out)."""
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class ErrorBody(BaseModel):
+    code: str
+    message: str
+    file: str | None = None
+    line: int | None = None
+    field: str | None = None
+
+
+class ErrorRead(BaseModel):
+    error: ErrorBody
+
+
+class RigSummaryRead(BaseModel):
+    id: str
+    status: str
+
+
+class HealthRead(BaseModel):
+    status: str
+    version: str
+    database: str
+    rigs: list[RigSummaryRead]
+
+
+class PositionRead(BaseModel):
+    x_um: float
+    y_um: float
+    z_um: float | None = None
+
+
+class AxisLimitsRead(BaseModel):
+    min_um: float
+    max_um: float
+
+
+class LimitsRead(BaseModel):
+    x: AxisLimitsRead
+    y: AxisLimitsRead
+    z: AxisLimitsRead | None = None
+
+
+class FaultRead(BaseModel):
+    device: str
+    kind: str
+    message: str
+
+
+class CameraRead(BaseModel):
+    width_px: int
+    height_px: int
+
+
+class RigListItemRead(BaseModel):
+    id: str
+    name: str
+    kind: str
+    status: str
+    has_z: bool
+
+
+class RigRead(RigListItemRead):
+    position: PositionRead | None
+    limits: LimitsRead
+    faults: list[FaultRead]
+    camera: CameraRead | None
+    sensors: list[str]
+    job_id: str | None
+    objective: str | None
+    binning: int
+    nominal_um_per_px: float | None
+
+
+class StageMoveCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    x_um: float = Field(allow_inf_nan=False)
+    y_um: float = Field(allow_inf_nan=False)
+    z_um: float | None = Field(default=None, allow_inf_nan=False)
+    relative: bool = False
+
+
+class CaptureSequenceCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    plan: Literal["paper", "serpentine", "reversal"] = "paper"
+    x0_um: float | None = Field(default=None, allow_inf_nan=False, description="start; default: here")
+    y0_um: float | None = Field(default=None, allow_inf_nan=False)
+    step_x_um: float | None = Field(default=None, gt=0, description="default: half the field of view")
+    step_y_um: float | None = Field(default=None, gt=0)
+    moves_per_leg: int = Field(default=10, ge=1, le=100)
+    columns: int = Field(default=5, ge=1, le=50)
+    rows: int = Field(default=4, ge=1, le=50)
+    cycles: int = Field(default=5, ge=1, le=50)
+    takeup_um: float = Field(default=100.0, ge=0)
+
+
+class JobCreatedRead(BaseModel):
+    job_id: str
+
+
+class JobRead(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: str
+    kind: str
+    rig_id: str | None
+    state: str
+    progress: float
+    message: str
+    finish_reason: str | None
+    result: dict[str, Any] | None
+    error: dict[str, Any] | None
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None

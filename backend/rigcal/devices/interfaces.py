@@ -1,0 +1,214 @@
+"""Device interfaces as template methods: public methods check state, units and limits; drivers fill in `_do_*`."""
+
+import threading
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rigcal.errors import DeviceError, DeviceStateError, LimitError
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Soft travel limits of one axis, in µm of the stage frame."""
+
+    min_um: float
+    max_um: float
+
+    def contains(self, value_um: float) -> bool:
+        """Return whether a position lies inside the limits (inclusive)."""
+        return self.min_um <= value_um <= self.max_um
+
+
+@dataclass(frozen=True)
+class StageLimits:
+    """Soft travel limits of a stage; z is None on an XY stage."""
+
+    x: AxisLimits
+    y: AxisLimits
+    z: AxisLimits | None = None
+
+    def check(self, *, x_um: float, y_um: float, z_um: float | None = None, what: str = "target") -> None:
+        """Raise LimitError naming the first axis of a position outside the limits."""
+        for name, value, lim in (("x_um", x_um, self.x), ("y_um", y_um, self.y), ("z_um", z_um, self.z)):
+            if value is None or lim is None:
+                continue
+            if not np.isfinite(value):
+                raise LimitError(f"{what} {name}={value} is not a finite number", field=name)
+            if not lim.contains(value):
+                raise LimitError(
+                    f"{what} {name}={value:.3f} is outside the soft travel limits "
+                    f"[{lim.min_um:.1f}, {lim.max_um:.1f}] µm", field=name)
+
+    def to_dict(self) -> dict:
+        """Return the limits as plain data."""
+        out = {"x": vars(self.x), "y": vars(self.y)}
+        out["z"] = vars(self.z) if self.z is not None else None
+        return out
+
+
+@dataclass(frozen=True)
+class Position:
+    """A stage position in µm (stage frame); z is None on an XY stage."""
+
+    x_um: float
+    y_um: float
+    z_um: float | None = None
+
+
+class Device(ABC):
+    """State shared by every device: a name, a fault, and one lock for its I/O."""
+
+    kind = "device"
+
+    def __init__(self, *, name: str) -> None:
+        self.name = name
+        self.fault: str | None = None
+        self._lock = threading.RLock()
+
+    def _check_ready(self) -> None:
+        if self.fault is not None:
+            raise DeviceStateError(f"{self.kind} {self.name!r} is faulted: {self.fault}")
+
+    def _call(self, fn, *args, **kwargs):
+        """Run a driver hook; a driver failure marks the device faulted and re-raises as DeviceError."""
+        self._check_ready()
+        try:
+            with self._lock:
+                return fn(*args, **kwargs)
+        except DeviceError as exc:
+            self.fault = exc.message
+            raise
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.fault = f"{type(exc).__name__}: {exc}"
+            raise DeviceError(f"{self.kind} {self.name!r} failed: {self.fault}", device=self.name) from exc
+
+    def reconnect(self) -> None:
+        """Clear the fault and reopen the device."""
+        with self._lock:
+            self._do_reconnect()
+            self.fault = None
+
+    def _do_reconnect(self) -> None:
+        """Reopen the transport; a no-op for devices without one."""
+
+
+class Stage(Device):
+    """A motorized XY or XYZ stage; every move is checked against the soft travel limits first."""
+
+    kind = "stage"
+
+    def __init__(self, *, name: str, limits: StageLimits) -> None:
+        super().__init__(name=name)
+        self._limits = limits
+
+    @property
+    def limits(self) -> StageLimits:
+        """Return the soft travel limits."""
+        return self._limits
+
+    @property
+    def has_z(self) -> bool:
+        """Return whether the stage has a Z axis."""
+        return self._limits.z is not None
+
+    def position(self) -> Position:
+        """Return the reported position in µm."""
+        return self._call(self._do_position)
+
+    def move_abs(self, *, x_um: float, y_um: float, z_um: float | None = None, wait: bool = True) -> None:
+        """Move to an absolute position; outside the limits nothing moves."""
+        if z_um is not None and not self.has_z:
+            raise LimitError("this stage has no Z axis", field="z_um")
+        self._limits.check(x_um=x_um, y_um=y_um, z_um=z_um)
+        self._call(self._do_move_abs, x_um, y_um, z_um)
+        if wait:
+            self.wait()
+
+    def move_rel(self, *, dx_um: float, dy_um: float, dz_um: float = 0.0, wait: bool = True) -> None:
+        """Move by a relative step as one move; the target is checked against the limits first."""
+        if dz_um and not self.has_z:
+            raise LimitError("this stage has no Z axis", field="z_um")
+        here = self.position()
+        z_target = None if here.z_um is None else here.z_um + dz_um
+        self._limits.check(x_um=here.x_um + dx_um, y_um=here.y_um + dy_um, z_um=z_target)
+        self._call(self._do_move_rel, dx_um, dy_um, dz_um)
+        if wait:
+            self.wait()
+
+    def is_moving(self) -> bool:
+        """Return whether any axis is moving."""
+        return bool(self._call(self._do_is_moving))
+
+    def wait(self, *, timeout_s: float = 60.0) -> None:
+        """Block until the stage stands still."""
+        self._call(self._do_wait, timeout_s)
+
+    def halt(self) -> None:
+        """Stop all motion now; works even on a faulted stage if the line still answers."""
+        with self._lock:
+            self._do_halt()
+
+    @abstractmethod
+    def _do_position(self) -> Position: ...
+
+    @abstractmethod
+    def _do_move_abs(self, x_um: float, y_um: float, z_um: float | None) -> None: ...
+
+    @abstractmethod
+    def _do_move_rel(self, dx_um: float, dy_um: float, dz_um: float) -> None: ...
+
+    @abstractmethod
+    def _do_is_moving(self) -> bool: ...
+
+    @abstractmethod
+    def _do_wait(self, timeout_s: float) -> None: ...
+
+    @abstractmethod
+    def _do_halt(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera image (grayscale, uint8 or uint16) with its metadata."""
+
+    image: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+
+class Camera(Device):
+    """A camera that snaps grayscale frames."""
+
+    kind = "camera"
+
+    def snap(self) -> Frame:
+        """Capture one frame; colour is converted to grayscale."""
+        frame = self._call(self._do_snap)
+        if frame.image.ndim != 2:
+            raise DeviceError(f"camera {self.name!r} returned a {frame.image.ndim}-D image", device=self.name)
+        return frame
+
+    @property
+    @abstractmethod
+    def shape_px(self) -> tuple[int, int]:
+        """Return (height, width) in pixels."""
+
+    @abstractmethod
+    def _do_snap(self) -> Frame: ...
+
+
+class DisplacementSensor(Device):
+    """A laser displacement sensor reading a distance in µm."""
+
+    kind = "sensor"
+
+    def read_um(self) -> float:
+        """Return one reading in µm."""
+        value = float(self._call(self._do_read_um))
+        if not np.isfinite(value):
+            raise DeviceError(f"sensor {self.name!r} is out of range", device=self.name)
+        return value
+
+    @abstractmethod
+    def _do_read_um(self) -> float: ...

@@ -1,0 +1,31 @@
+"""The virtual camera: renders the part of the ruler the stage puts under the objective."""
+
+import numpy as np
+
+from rigcal.devices.interfaces import Camera, Frame
+from rigcal.devices.simulated.optics import render_frame
+from rigcal.devices.simulated.ruler import RulerPattern
+from rigcal.devices.simulated.stage import VirtualStage
+from rigcal.devices.simulated.truth import OpticsTruth
+
+
+class VirtualCamera(Camera):
+    """A seeded camera; each snap draws fresh sensor noise."""
+
+    def __init__(self, *, optics: OpticsTruth, stage: VirtualStage, ruler: RulerPattern, seed: int = 0,
+                 name: str = "virtual-camera") -> None:
+        super().__init__(name=name)
+        self.optics = optics
+        self.ruler = ruler
+        self._stage = stage
+        self._rng = np.random.default_rng(seed)
+
+    @property
+    def shape_px(self) -> tuple[int, int]:
+        """Return (height, width) in pixels."""
+        return self.optics.height_px, self.optics.width_px
+
+    def _do_snap(self) -> Frame:
+        lab_um = self._stage.true_lab_um()
+        image = render_frame(optics=self.optics, stage_lab_um=lab_um, ruler=self.ruler, rng=self._rng)
+        return Frame(image=image, meta={"source": "virtual", "true_lab_um": [float(v) for v in lab_um]})

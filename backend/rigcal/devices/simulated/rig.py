@@ -1,0 +1,27 @@
+"""Assemble the virtual rig (stage, camera, ruler; optionally the gauge block and lasers)."""
+
+from dataclasses import replace
+
+from rigcal.devices.clock import SimClock
+from rigcal.devices.interfaces import AxisLimits, StageLimits
+from rigcal.devices.registry import Rig
+from rigcal.devices.simulated.camera import VirtualCamera
+from rigcal.devices.simulated.ruler import RulerPattern
+from rigcal.devices.simulated.stage import VirtualStage
+from rigcal.devices.simulated.truth import get_preset
+
+DEFAULT_LIMITS = StageLimits(x=AxisLimits(-12500.0, 12500.0), y=AxisLimits(-12500.0, 12500.0))
+
+
+def build_virtual_rig(*, rig_id: str = "virtual", preset: str = "typical", seed: int = 1,
+                      clock: SimClock | None = None, limits: StageLimits = DEFAULT_LIMITS,
+                      repeat_sigma_um: float | None = None) -> Rig:
+    """Build a seeded virtual XY rig of a preset; its `truth` is the ground truth."""
+    truth = get_preset(preset)
+    if repeat_sigma_um is not None:
+        truth = replace(truth, stage=replace(truth.stage, repeat_sigma_um=repeat_sigma_um))
+    clock = clock or SimClock()
+    stage = VirtualStage(truth=truth.stage, limits=limits, clock=clock, seed=seed)
+    camera = VirtualCamera(optics=truth.optics, stage=stage, ruler=RulerPattern(seed=seed), seed=seed + 1)
+    return Rig(id=rig_id, name=f"Virtual rig ({preset})", kind="virtual", stage=stage, camera=camera,
+               truth=truth, clock=clock, objective="virtual 20x", nominal_um_per_px=truth.optics.um_per_px)

@@ -1,0 +1,88 @@
+"""True parameters of the virtual rig and the presets of DESIGN.md."""
+
+from dataclasses import dataclass, field, replace
+
+
+@dataclass(frozen=True)
+class OpticsTruth:
+    """The camera's true optics.
+
+    Distortion uses the correction model of paper 000 eq. 3, normalised: a distorted pixel u_d maps to
+    the ideal pixel u = pp + (u_d - pp)(1 + k1 ρ² + k2 ρ⁴), ρ = |u_d - pp| / half-diagonal (px).
+    The ideal pixel of a lab point L (µm) is c + J·L with c the image centre ((W-1)/2, (H-1)/2) and
+    J = R(θ)·F / um_per_px, F = diag(1, -1) when flipped (v down, so +θ turns content clockwise).
+    """
+
+    width_px: int = 1200
+    height_px: int = 900
+    um_per_px: float = 0.5
+    theta_deg: float = 0.0
+    flip: bool = False
+    k1: float = 0.0
+    k2: float = 0.0
+    pp_offset_px: tuple[float, float] = (0.0, 0.0)
+    blur_sigma_px: float = 1.0
+    vignetting: float = 0.12
+    noise_sigma: float = 0.008
+    bright: float = 0.85
+    dark: float = 0.15
+
+
+@dataclass(frozen=True)
+class StageTruth:
+    """The XY stage's true errors; scale errors are fractions (0.0015 = +0.15 %)."""
+
+    scale_xp: float = 0.0
+    scale_xm: float = 0.0
+    scale_yp: float = 0.0
+    scale_ym: float = 0.0
+    backlash_x_um: float = 0.0
+    backlash_y_um: float = 0.0
+    squareness_deg: float = 0.0
+    repeat_sigma_um: float = 0.0
+    speed_um_s: float = 2000.0
+    settle_s: float = 0.05
+
+
+@dataclass(frozen=True)
+class RigTruth:
+    """Everything the virtual rig simulates; tests read it as ground truth."""
+
+    preset: str = "custom"
+    optics: OpticsTruth = field(default_factory=OpticsTruth)
+    stage: StageTruth = field(default_factory=StageTruth)
+
+
+PRESETS: dict[str, RigTruth] = {
+    "typical": RigTruth(
+        preset="typical",
+        optics=OpticsTruth(um_per_px=0.50, theta_deg=-5.578, flip=False, k1=0.002, k2=0.0,
+                           pp_offset_px=(0.3, 0.2)),
+        stage=StageTruth(scale_xp=0.0015, scale_xm=-0.0010, scale_yp=0.0008, scale_ym=-0.0012,
+                         backlash_x_um=0.0, backlash_y_um=0.0, squareness_deg=0.03,
+                         repeat_sigma_um=0.04)),
+    "backlash": RigTruth(
+        preset="backlash",
+        optics=OpticsTruth(um_per_px=0.65, theta_deg=1.9, flip=True, k1=-0.001, k2=0.0,
+                           pp_offset_px=(-4.0, 6.0)),
+        stage=StageTruth(scale_xp=0.0030, scale_xm=0.0010, scale_yp=-0.0020, scale_ym=-0.0005,
+                         backlash_x_um=3.0, backlash_y_um=1.2, squareness_deg=-0.10,
+                         repeat_sigma_um=0.06)),
+    "distorted": RigTruth(
+        preset="distorted",
+        optics=OpticsTruth(um_per_px=0.33, theta_deg=0.4, flip=False, k1=-0.008, k2=0.003,
+                           pp_offset_px=(7.0, -5.0)),
+        stage=StageTruth(scale_xp=0.0005, scale_xm=-0.0005, scale_yp=0.0005, scale_ym=-0.0005,
+                         backlash_x_um=0.5, backlash_y_um=0.5, squareness_deg=0.02,
+                         repeat_sigma_um=0.03)),
+}
+
+
+def get_preset(name: str, **overrides) -> RigTruth:
+    """Return a preset by name, optionally with fields of RigTruth replaced."""
+    from rigcal.errors import ValidationError
+
+    if name not in PRESETS:
+        raise ValidationError(f"unknown virtual rig preset {name!r}; known: {', '.join(PRESETS)}",
+                              field="preset")
+    return replace(PRESETS[name], **overrides)

@@ -1,0 +1,90 @@
+"""The capture job: run a plan on a rig and store every frame as it arrives."""
+
+from rigcal.errors import DeviceStateError, ValidationError
+from rigcal.jobs.procedure import JobContext, Procedure
+from rigcal.sequences.capture import run_plan_step
+from rigcal.sequences.plans import (CapturePlan, check_plan_limits, make_paper_plan, make_reversal_plan,
+                                    make_serpentine_plan)
+from rigcal.storage import captures_repo
+
+
+class CaptureProcedure(Procedure):
+    """One step per plan move; a frame record is committed the moment its image is stored."""
+
+    kind = "capture"
+
+    def __init__(self, *, plan: CapturePlan, meta: dict) -> None:
+        self.plan = plan
+        self.meta = meta
+        self.capture_id: int | None = None
+        self._frames = 0
+
+    def check(self, rig) -> None:
+        """Refuse a rig without a camera and a plan that leaves the travel limits."""
+        if rig.camera is None:
+            raise DeviceStateError(f"rig {rig.id!r} has no camera", field="rig_id")
+        check_plan_limits(plan=self.plan, limits=rig.stage.limits)
+
+    def setup(self, ctx: JobContext) -> int:
+        capture = captures_repo.create_capture(sessions=ctx.sessions, kind="grid", source="sequence",
+                                               meta=self.meta, rig_id=ctx.rig.id, job_id=ctx.job_id)
+        self.capture_id = capture.id
+        return len(self.plan.steps)
+
+    def step(self, ctx: JobContext, index: int) -> str:
+        shot = run_plan_step(plan=self.plan, step_index=index, frame_index=self._frames,
+                             stage=ctx.rig.stage, camera=ctx.rig.camera)
+        if shot is None:
+            return f"moved to {self.plan.steps[index].label}"
+        sha = ctx.frames.put_image(image=shot.image)
+        height, width = shot.image.shape
+        captures_repo.add_frame(
+            sessions=ctx.sessions, capture_id=self.capture_id, index=shot.index, sha256=sha,
+            file_name=f"frame_{shot.index:03d}.png", width_px=width, height_px=height,
+            bit_depth=16 if shot.image.dtype.itemsize == 2 else 8, x_um=shot.x_um, y_um=shot.y_um,
+            x_meas_um=shot.x_meas_um, y_meas_um=shot.y_meas_um)
+        self._frames += 1
+        return f"frame {self._frames} of {self.plan.frame_count}"
+
+    def result(self, ctx: JobContext) -> dict:
+        return {"capture_id": self.capture_id, "frames": self._frames}
+
+    def partial_result(self, ctx: JobContext) -> dict | None:
+        return None if self.capture_id is None else self.result(ctx)
+
+    def teardown(self, ctx: JobContext, *, state: str) -> None:
+        if self.capture_id is not None:
+            status = "complete" if state == "succeeded" else "partial"
+            captures_repo.set_capture_status(sessions=ctx.sessions, capture_id=self.capture_id, status=status)
+
+
+def start_capture_sequence(*, rig, runner, plan: str, x0_um: float | None, y0_um: float | None,
+                           step_x_um: float | None, step_y_um: float | None, moves_per_leg: int,
+                           columns: int, rows: int, cycles: int, takeup_um: float) -> str:
+    """Build the plan (default: start here, step half the field of view), check it, start the job."""
+    if rig.camera is None:
+        raise DeviceStateError(f"rig {rig.id!r} has no camera", field="rig_id")
+    height_px, width_px = rig.camera.shape_px
+    nominal = rig.nominal_um_per_px
+    if (step_x_um is None or step_y_um is None) and not nominal:
+        raise ValidationError("this rig has no nominal µm per pixel; give step_x_um and step_y_um",
+                              field="step_x_um")
+    step_x_um = step_x_um or width_px * nominal / 2.0
+    step_y_um = step_y_um or height_px * nominal / 2.0
+    here = rig.stage.position()
+    x0 = here.x_um if x0_um is None else x0_um
+    y0 = here.y_um if y0_um is None else y0_um
+    common = {"x0_um": x0, "y0_um": y0, "step_x_um": step_x_um, "step_y_um": step_y_um, "takeup_um": takeup_um}
+    if plan == "paper":
+        capture_plan = make_paper_plan(moves_per_leg=moves_per_leg, **common)
+    elif plan == "serpentine":
+        capture_plan = make_serpentine_plan(columns=columns, rows=rows, **common)
+    else:
+        capture_plan = make_reversal_plan(cycles=cycles, **common)
+    meta = {"format": "rigcal.capture/1", "kind": "grid", "plan": capture_plan.name, "ruler_pitch_um": 50.0,
+            "image_width": width_px, "image_height": height_px, "step_x_um": step_x_um,
+            "step_y_um": step_y_um, "nominal_um_per_px": nominal, "objective": rig.objective,
+            "binning": rig.binning, "start_dir": {"x": 1, "y": 1} if takeup_um > 0 else None}
+    procedure = CaptureProcedure(plan=capture_plan, meta=meta)
+    job = runner.submit(procedure=procedure, plan=capture_plan.to_dict(), rig_id=rig.id)
+    return job.id

@@ -1,0 +1,61 @@
+"""The app factory: the engine, rigs and job runner are built in the lifespan, never at import."""
+
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from rigcal import __version__
+from rigcal.api.deps import AppState
+from rigcal.api.errors import install_error_handlers
+from rigcal.api.routes import health, jobs, rigs
+from rigcal.config import Settings, get_settings
+from rigcal.devices.rigfile import load_rigs
+from rigcal.jobs.runner import JobRunner
+from rigcal.storage.db import make_engine, make_session_factory, upgrade_database
+from rigcal.storage.framestore import FrameStore
+
+FRONTEND_DIR = Path(__file__).resolve().parents[2] / "frontend"
+log = logging.getLogger(__name__)
+
+
+def build_state(*, settings: Settings) -> AppState:
+    """Migrate the database, open the frame store, build the rigs and the runner; recover old jobs."""
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    url = settings.resolved_database_url()
+    upgrade_database(url=url)
+    engine = make_engine(url=url)
+    sessions = make_session_factory(engine=engine)
+    frames = FrameStore(root=settings.data_dir / "frames")
+    rig_registry = load_rigs(path=settings.rig_config, preset=settings.virtual_preset, seed=settings.virtual_seed,
+                             time_scale=settings.virtual_time_scale)
+    runner = JobRunner(sessions=sessions, rigs=rig_registry, frames=frames)
+    runner.recover_interrupted()
+    return AppState(settings=settings, engine=engine, sessions=sessions, frames=frames, rigs=rig_registry,
+                    runner=runner)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Create the RigCal app; nothing is opened until the lifespan starts."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        state = build_state(settings=settings)
+        app.state.rigcal = state
+        try:
+            yield
+        finally:
+            state.runner.shutdown()
+            state.engine.dispose()
+
+    app = FastAPI(title="RigCal", version=__version__, lifespan=lifespan,
+                  description="Positioning calibration and compensation for micromanipulation rigs.")
+    install_error_handlers(app)
+    for module in (health, rigs, jobs):
+        app.include_router(module.router, prefix="/api/v1")
+    if FRONTEND_DIR.is_dir():
+        app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")
+    return app

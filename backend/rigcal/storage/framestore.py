@@ -1,0 +1,61 @@
+"""Content-addressed frame store: each file lives under its SHA-256, written atomically."""
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from rigcal.errors import NotFoundError, ValidationError
+
+
+class FrameStore:
+    """Stores encoded image bytes under data_dir/frames/ab/abcdef….png."""
+
+    def __init__(self, *, root: Path) -> None:
+        self.root = root
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def path_for(self, *, sha256: str) -> Path:
+        """Return where the object with this hash lives."""
+        return self.root / sha256[:2] / f"{sha256}.png"
+
+    def put_bytes(self, *, data: bytes) -> str:
+        """Store bytes (temporary file, fsync, rename) and return their SHA-256."""
+        digest = hashlib.sha256(data).hexdigest()
+        target = self.path_for(sha256=digest)
+        if target.exists():
+            return digest
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".tmp-")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return digest
+
+    def put_image(self, *, image: np.ndarray) -> str:
+        """Encode a grayscale image losslessly as PNG, store it and return its hash."""
+        ok, buf = cv2.imencode(".png", image)
+        if not ok:
+            raise ValidationError("the frame could not be encoded as PNG")
+        return self.put_bytes(data=buf.tobytes())
+
+    def get_bytes(self, *, sha256: str) -> bytes:
+        """Return the stored bytes of a hash."""
+        path = self.path_for(sha256=sha256)
+        if not path.exists():
+            raise NotFoundError(f"frame {sha256} is missing from the frame store")
+        return path.read_bytes()
+
+    def get_image(self, *, sha256: str) -> np.ndarray:
+        """Decode a stored frame, keeping its bit depth."""
+        data = np.frombuffer(self.get_bytes(sha256=sha256), dtype=np.uint8)
+        return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)

@@ -1,0 +1,44 @@
+"""Persistence of jobs."""
+
+import uuid
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from rigcal.errors import NotFoundError
+from rigcal.storage.models import JobRecord, utc_now
+
+
+def create_job(*, sessions: sessionmaker[Session], kind: str, rig_id: str | None, plan: dict) -> JobRecord:
+    """Store a new queued job with its plan."""
+    job = JobRecord(id=str(uuid.uuid4()), kind=kind, rig_id=rig_id, state="queued", progress=0.0,
+                    message="queued", plan=plan)
+    with sessions.begin() as session:
+        session.add(job)
+    return job
+
+
+def get_job(*, sessions: sessionmaker[Session], job_id: str) -> JobRecord:
+    """Return a job or raise NotFoundError."""
+    with sessions() as session:
+        job = session.get(JobRecord, job_id)
+        if job is None:
+            raise NotFoundError(f"no job {job_id!r}", field="job_id")
+        return job
+
+
+def update_job(*, sessions: sessionmaker[Session], job_id: str, **values) -> None:
+    """Update columns of a job."""
+    with sessions.begin() as session:
+        session.execute(update(JobRecord).where(JobRecord.id == job_id).values(**values))
+
+
+def mark_running_interrupted(*, sessions: sessionmaker[Session]) -> list[str]:
+    """Mark every job left queued or running by a dead server as interrupted; return their ids."""
+    with sessions.begin() as session:
+        ids = list(session.scalars(select(JobRecord.id).where(JobRecord.state.in_(("queued", "running")))))
+        if ids:
+            session.execute(update(JobRecord).where(JobRecord.id.in_(ids)).values(
+                state="interrupted", finish_reason="server_restart", finished_at=utc_now(),
+                message="the server stopped while this job was running"))
+    return ids

@@ -1,0 +1,158 @@
+"""SQLAlchemy 2 models: rigs, captures and frames, sweeps and points, jobs, coefficient sets, validation runs."""
+
+from datetime import datetime, timezone
+
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text, UniqueConstraint
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+def utc_now() -> datetime:
+    """Return the current time, timezone-aware UTC."""
+    return datetime.now(timezone.utc)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class RigRecord(Base):
+    __tablename__ = "rigs"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    kind: Mapped[str] = mapped_column(String(40))
+    config: Mapped[dict] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+
+class CaptureRecord(Base):
+    __tablename__ = "captures"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    rig_id: Mapped[str | None] = mapped_column(ForeignKey("rigs.id"), nullable=True)
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
+    kind: Mapped[str] = mapped_column(String(40))
+    source: Mapped[str] = mapped_column(String(40))
+    status: Mapped[str] = mapped_column(String(20), default="complete")
+    meta: Mapped[dict] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+    frames: Mapped[list["FrameRecord"]] = relationship(
+        back_populates="capture", order_by="FrameRecord.index", cascade="all, delete-orphan")
+
+
+class FrameRecord(Base):
+    __tablename__ = "frames"
+    __table_args__ = (UniqueConstraint("capture_id", "index", name="uq_frames_capture_index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    capture_id: Mapped[int] = mapped_column(ForeignKey("captures.id", ondelete="CASCADE"), index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    sha256: Mapped[str] = mapped_column(String(64), index=True)
+    file_name: Mapped[str] = mapped_column(String(500))
+    width_px: Mapped[int] = mapped_column(Integer)
+    height_px: Mapped[int] = mapped_column(Integer)
+    bit_depth: Mapped[int] = mapped_column(Integer)
+    x_um: Mapped[float] = mapped_column(Float)
+    y_um: Mapped[float] = mapped_column(Float)
+    z_um: Mapped[float | None] = mapped_column(Float, nullable=True)
+    x_meas_um: Mapped[float | None] = mapped_column(Float, nullable=True)
+    y_meas_um: Mapped[float | None] = mapped_column(Float, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+    capture: Mapped[CaptureRecord] = relationship(back_populates="frames")
+
+
+class SweepRecord(Base):
+    __tablename__ = "sweeps"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    rig_id: Mapped[str | None] = mapped_column(ForeignKey("rigs.id"), nullable=True)
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
+    source: Mapped[str] = mapped_column(String(40))
+    meta: Mapped[dict] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+    points: Mapped[list["SweepPointRecord"]] = relationship(
+        back_populates="sweep", order_by="SweepPointRecord.index", cascade="all, delete-orphan")
+
+
+class SweepPointRecord(Base):
+    __tablename__ = "sweep_points"
+    __table_args__ = (UniqueConstraint("sweep_id", "index", name="uq_sweep_points_sweep_index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    sweep_id: Mapped[int] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"), index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    axis: Mapped[str] = mapped_column(String(1))
+    x_um: Mapped[float] = mapped_column(Float)
+    y_um: Mapped[float] = mapped_column(Float)
+    z_um: Mapped[float] = mapped_column(Float)
+    u_um: Mapped[float] = mapped_column(Float)
+    v_um: Mapped[float] = mapped_column(Float)
+    w_um: Mapped[float] = mapped_column(Float)
+
+    sweep: Mapped[SweepRecord] = relationship(back_populates="points")
+
+
+class JobRecord(Base):
+    __tablename__ = "jobs"
+
+    id: Mapped[str] = mapped_column(String(36), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(60))
+    rig_id: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    state: Mapped[str] = mapped_column(String(20), index=True)
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    message: Mapped[str] = mapped_column(Text, default="")
+    finish_reason: Mapped[str | None] = mapped_column(String(40), nullable=True)
+    plan: Mapped[dict] = mapped_column(JSON, default=dict)
+    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    error: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+
+
+class CoefficientSetRecord(Base):
+    __tablename__ = "coefficient_sets"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    capture_id: Mapped[int] = mapped_column(ForeignKey("captures.id"), index=True)
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
+    rig_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    objective: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    binning: Mapped[int] = mapped_column(Integer, default=1)
+    paper_model: Mapped[dict] = mapped_column(JSON, default=dict)
+    full_model: Mapped[dict] = mapped_column(JSON, default=dict)
+    registrations: Mapped[list] = mapped_column(JSON, default=list)
+    software_version: Mapped[str] = mapped_column(String(40))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+
+class ValidationRunRecord(Base):
+    __tablename__ = "validation_runs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    kind: Mapped[str] = mapped_column(String(40))
+    rig_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    coefficient_set_id: Mapped[int | None] = mapped_column(ForeignKey("coefficient_sets.id"), nullable=True)
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
+    model: Mapped[str] = mapped_column(String(20))
+    params: Mapped[dict] = mapped_column(JSON, default=dict)
+    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+
+    trials: Mapped[list["ValidationTrialRecord"]] = relationship(
+        back_populates="run", order_by="ValidationTrialRecord.index", cascade="all, delete-orphan")
+
+
+class ValidationTrialRecord(Base):
+    __tablename__ = "validation_trials"
+    __table_args__ = (UniqueConstraint("run_id", "index", name="uq_validation_trials_run_index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("validation_runs.id", ondelete="CASCADE"), index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    data: Mapped[dict] = mapped_column(JSON, default=dict)
+
+    run: Mapped[ValidationRunRecord] = relationship(back_populates="trials")

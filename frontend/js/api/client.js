@@ -1,0 +1,61 @@
+// Thin client of the RigCal REST API (v1). Every failure becomes an ApiError carrying the fields of
+// the one JSON error shape, so views can show the message and the field without parsing bodies.
+
+const BASE = "/api/v1";
+
+export class ApiError extends Error {
+  constructor({ code, message, field = null, file = null, line = null }, status) {
+    super(message);
+    this.name = "ApiError";
+    this.code = code;
+    this.field = field;
+    this.file = file;
+    this.line = line;
+    this.status = status;
+  }
+}
+
+async function errorFromResponse(response) {
+  // Proxies or a crashed server may answer with HTML; fall back to the status line then.
+  try {
+    const body = await response.json();
+    if (body && body.error && body.error.message) {
+      return new ApiError(body.error, response.status);
+    }
+  } catch (_) {
+    /* not JSON: handled below */
+  }
+  const message = `${response.status} ${response.statusText || "error"}`.trim();
+  return new ApiError({ code: "http_error", message }, response.status);
+}
+
+async function request(method, path, body) {
+  const init = { method, headers: { Accept: "application/json" } };
+  if (body !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  let response;
+  try {
+    response = await fetch(BASE + path, init);
+  } catch (err) {
+    throw new ApiError({ code: "network", message: `server unreachable (${err.message})` }, 0);
+  }
+  if (!response.ok) throw await errorFromResponse(response);
+  return response.json();
+}
+
+const rigPath = (rigId) => `/rigs/${encodeURIComponent(rigId)}`;
+
+export const getHealth = () => request("GET", "/health");
+export const listRigs = () => request("GET", "/rigs");
+export const getRig = (rigId) => request("GET", rigPath(rigId));
+export const haltStage = (rigId) => request("POST", `${rigPath(rigId)}/stage/halt`);
+
+// `target` holds x_um, y_um and optionally z_um; relative moves are one command (DESIGN.md).
+export const moveStage = (rigId, target, relative) =>
+  request("POST", `${rigPath(rigId)}/stage/move`, { ...target, relative });
+
+// The frame URL is built here so the API prefix lives in one module; `t` defeats caching.
+export const cameraFrameUrl = (rigId, t) =>
+  `${BASE}${rigPath(rigId)}/camera/frame.png?t=${t}`;

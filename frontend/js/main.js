@@ -1,0 +1,60 @@
+// Entry point: header (name, version, health), the rig selector, the tab bar and the Rig view.
+
+import { getHealth, listRigs } from "./api/client.js";
+import { byId, el } from "./lib/dom.js";
+import { showError } from "./lib/message.js";
+import { startPoller } from "./lib/poller.js";
+import { bindTabs } from "./lib/tabs.js";
+import { initRigView, selectRig, setRigTabActive } from "./views/rigView.js";
+
+const HEALTH_INTERVAL_MS = 5000;
+const RIG_KEY = "rigcal.rig"; // the last rig chosen on this PC, restored on reload
+
+function showHealth(health) {
+  byId("app-version").textContent = `v${health.version}`;
+  const badge = byId("app-health");
+  const ok = health.status === "ok" && health.database === "ok";
+  badge.textContent = `server ${health.status} · database ${health.database}`;
+  badge.className = `health ${ok ? "ok" : "bad"}`;
+}
+
+async function pollHealth() {
+  try {
+    showHealth(await getHealth());
+  } catch (err) {
+    const badge = byId("app-health");
+    badge.textContent = "server unreachable";
+    badge.className = "health bad";
+  }
+}
+
+function fillRigSelect(rigs) {
+  const select = byId("rig-select");
+  select.replaceChildren(...rigs.map((rig) => {
+    const option = el("option", { text: rig.name || rig.id });
+    option.value = rig.id;
+    return option;
+  }));
+  const saved = localStorage.getItem(RIG_KEY);
+  if (rigs.some((rig) => rig.id === saved)) select.value = saved;
+  select.addEventListener("change", () => {
+    localStorage.setItem(RIG_KEY, select.value);
+    selectRig(select.value);
+  });
+  return select.value;
+}
+
+async function main() {
+  startPoller(pollHealth, HEALTH_INTERVAL_MS);
+  initRigView();
+  bindTabs((name) => setRigTabActive(name === "rig"));
+  try {
+    const rigs = await listRigs();
+    if (rigs.length === 0) throw new Error("no rig is configured on the server");
+    selectRig(fillRigSelect(rigs));
+  } catch (err) {
+    showError(err);
+  }
+}
+
+main();

@@ -1,0 +1,109 @@
+// The Rig tab's controller: which rig is shown, its status polling, the live view, and the motion
+// commands (jog, go to, HALT). It owns the rule for which rig object may be shown (see `showPolled`).
+
+import { getRig, haltStage, moveStage } from "../api/client.js";
+import { byId } from "../lib/dom.js";
+import { clearMessage, showError, showInfo } from "../lib/message.js";
+import { startPoller } from "../lib/poller.js";
+import { bindGoto, fillGoto } from "./gotoForm.js";
+import { bindJog, showZJog } from "./jogControls.js";
+import { setCameraSize, startLiveView } from "./liveView.js";
+import { renderRig, renderUnreachable } from "./rigStatus.js";
+
+const STATUS_INTERVAL_MS = 1000;
+
+const state = {
+  rigId: null,
+  rig: null,       // the last rig object shown
+  fresh: false,    // true until the first rig object of a newly selected rig is shown
+  inFlight: 0,     // motion/halt commands awaiting their answer
+  epoch: 0,        // bumped whenever a command settles, to discard polls that started before it
+  pollers: [],
+  running: false,
+};
+
+function updateMotionEnabled() {
+  // One command at a time (no queue of jogs behind a slow move), none while a job holds the rig.
+  // HALT is not a .motion control: it is never disabled.
+  const blocked = state.inFlight > 0 || !state.rig || state.rig.status === "busy";
+  for (const control of document.querySelectorAll(".motion")) control.disabled = blocked;
+}
+
+function show(rig) {
+  if (rig.id !== state.rigId) return; // an answer about a rig no longer selected
+  if (state.fresh) {
+    state.fresh = false;
+    fillGoto(rig);
+    showZJog(rig.has_z);
+    if (rig.camera) setCameraSize(rig.camera.width_px, rig.camera.height_px);
+  }
+  state.rig = rig;
+  renderRig(rig);
+  updateMotionEnabled();
+}
+
+// A poll may have read the rig before a command changed it; showing it after the command's own
+// answer would make the position jump back. So polls are shown only when no command ran meanwhile.
+async function showPolled() {
+  const { rigId, epoch } = state;
+  try {
+    const rig = await getRig(rigId);
+    if (epoch === state.epoch && state.inFlight === 0) show(rig);
+  } catch (err) {
+    if (rigId === state.rigId) renderUnreachable();
+  }
+}
+
+async function command(send, doneText) {
+  if (!state.rigId) {
+    showError({ message: "no rig selected", field: "rig_id" });
+    return;
+  }
+  clearMessage();
+  state.inFlight += 1;
+  updateMotionEnabled();
+  try {
+    show(await send());
+    if (doneText) showInfo(doneText);
+  } catch (err) {
+    showError(err);
+  } finally {
+    state.epoch += 1;
+    state.inFlight -= 1;
+    updateMotionEnabled();
+  }
+}
+
+function startPolling() {
+  state.pollers = [startPoller(showPolled, STATUS_INTERVAL_MS), startLiveView(state.rigId)];
+}
+
+function stopPolling() {
+  state.pollers.forEach((p) => p.stop());
+  state.pollers = [];
+}
+
+export function selectRig(rigId) {
+  stopPolling();
+  Object.assign(state, { rigId, rig: null, fresh: true, epoch: state.epoch + 1 });
+  updateMotionEnabled();
+  if (state.running) startPolling();
+}
+
+// Called by the tab bar: the live view streams only while the Rig tab is shown.
+export function setRigTabActive(active) {
+  state.running = active;
+  stopPolling();
+  if (active && state.rigId) startPolling();
+}
+
+export function initRigView() {
+  const rigId = () => state.rigId;
+  bindJog((delta) => command(() => moveStage(rigId(), delta, true)));
+  bindGoto(() => Boolean(state.rig && state.rig.has_z),
+    (target) => command(() => moveStage(rigId(), target, false)),
+    showError);
+  byId("halt").addEventListener("click", () => command(() => haltStage(rigId()), "Stage halted."));
+  state.running = true;
+  updateMotionEnabled();
+}

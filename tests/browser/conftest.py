@@ -1,0 +1,103 @@
+"""Browser-test fixtures: the real RigCal server in a subprocess, and Debian's Chromium for Playwright.
+
+The server runs as `python -m rigcal.cli serve` exactly as a lab would start it, on a free loopback
+port, with its data in a temporary directory, so the tests exercise the shipped frontend against the
+shipped backend and leave nothing behind.
+"""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+# Offline and sandbox-free (tests run as root); see reference/toolchain.md §3.
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+]
+STARTUP_TIMEOUT_S = 30.0
+
+
+@pytest.fixture(scope="session")
+def browser_type_launch_args(browser_type_launch_args):
+    """Launch Debian's Chromium; Playwright's own browser download is never used."""
+    return {**browser_type_launch_args, "executable_path": CHROMIUM, "args": CHROMIUM_ARGS}
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _healthy(url: str) -> bool:
+    try:
+        with urllib.request.urlopen(url, timeout=2) as response:
+            return response.status == 200 and json.load(response).get("status") == "ok"
+    except (OSError, ValueError):
+        return False
+
+
+def _wait_for_health(proc: subprocess.Popen, base: str, log: Path) -> None:
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"server exited with {proc.returncode}:\n{log.read_text()[-4000:]}")
+        if _healthy(f"{base}/api/v1/health"):
+            return
+        time.sleep(0.2)
+    pytest.fail(f"server not healthy after {STARTUP_TIMEOUT_S} s:\n{log.read_text()[-4000:]}")
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory):
+    """Start the server, wait for /api/v1/health, yield its base URL, stop it at the end."""
+    data_dir = tmp_path_factory.mktemp("rigcal-data")
+    log = data_dir / "server.log"
+    port = _free_port()
+    env = {**os.environ, "RIGCAL_DATA_DIR": str(data_dir)}
+    cmd = [sys.executable, "-m", "rigcal.cli", "serve", "--host", "127.0.0.1", "--port", str(port)]
+    with log.open("wb") as out:
+        proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        _wait_for_health(proc, base, log)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.fixture(scope="session")
+def base_url(server):
+    """Playwright resolves page.goto("/") against this."""
+    return server
+
+
+@pytest.fixture
+def api(server):
+    """GET/POST JSON against the server directly, to check what the page shows."""
+
+    def call(method: str, path: str, body: dict | None = None):
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(f"{server}/api/v1{path}", data=data, method=method,
+                                     headers={"Content-Type": "application/json"})
+        try:
+            with urllib.request.urlopen(req, timeout=10) as response:
+                return response.status, json.load(response)
+        except urllib.error.HTTPError as err:
+            return err.code, json.load(err)
+
+    return call

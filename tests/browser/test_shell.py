@@ -1,0 +1,163 @@
+"""The frontend shell in Chromium against the real server: status, live view, jog, go to, HALT.
+
+The tests share one server (and so one virtual rig), so each reads the position it starts from
+rather than assuming the origin.
+"""
+
+import re
+
+import pytest
+from playwright.sync_api import Page, expect
+
+RIG = "virtual"
+TIMEOUT_MS = 10_000
+
+# Reads the shown frame as a 120×90 grey-level thumbnail. Same-origin, so the canvas is not tainted.
+THUMBNAIL_JS = """(img) => {
+  const canvas = document.createElement("canvas");
+  canvas.width = 120; canvas.height = 90;
+  const ctx = canvas.getContext("2d");
+  ctx.drawImage(img, 0, 0, 120, 90);
+  const rgba = ctx.getImageData(0, 0, 120, 90).data;
+  const grey = [];
+  for (let i = 0; i < rgba.length; i += 4) grey.push((rgba[i] + rgba[i + 1] + rgba[i + 2]) / 3);
+  return {frame: Number(img.dataset.frame), grey};
+}"""
+
+
+def um(text: str) -> float:
+    """Parse a position cell such as '-1234.50 µm'."""
+    match = re.fullmatch(r"\s*(-?\d+(?:\.\d+)?) µm\s*", text)
+    assert match, f"not a position in µm: {text!r}"
+    return float(match.group(1))
+
+
+def open_shell(page: Page) -> None:
+    page.goto("/")
+    expect(page.locator("#rig-status")).to_have_text(re.compile(r"^(idle|busy|faulted)$"),
+                                                     timeout=TIMEOUT_MS)
+    page.wait_for_function("document.querySelector('#live-view').dataset.frame >= 1",
+                           timeout=TIMEOUT_MS)
+
+
+def frame_after(page: Page, frame: int) -> dict:
+    """Wait until a frame numbered above `frame` is shown, then return its thumbnail."""
+    page.wait_for_function(f"Number(document.querySelector('#live-view').dataset.frame) > {frame}",
+                           timeout=TIMEOUT_MS)
+    return page.locator("#live-view").evaluate(THUMBNAIL_JS)
+
+
+def mean_abs_diff(a: list[float], b: list[float]) -> float:
+    return sum(abs(p - q) for p, q in zip(a, b, strict=True)) / len(a)
+
+
+def test_page_shows_rig_status_and_a_live_frame(page: Page, api):
+    open_shell(page)
+    _, rig = api("GET", f"/rigs/{RIG}")
+    expect(page.locator("header")).to_contain_text("RigCal")
+    expect(page.locator("#app-version")).to_have_text("v0.1.0", timeout=TIMEOUT_MS)
+    expect(page.locator("#rig-select")).to_have_value(RIG)
+    expect(page.locator("#rig-status")).to_have_text(rig["status"])
+    assert um(page.locator("#pos-x").inner_text()) == pytest.approx(rig["position"]["x_um"], abs=0.006)
+    assert um(page.locator("#pos-y").inner_text()) == pytest.approx(rig["position"]["y_um"], abs=0.006)
+    expect(page.locator("#lim-x-max")).to_have_text(re.compile(r" µm$"))
+    expect(page.locator("#row-z")).to_be_hidden()  # the virtual rig is XY only
+    expect(page.locator("#jog-zp")).to_be_hidden()
+    assert page.locator("#live-view").evaluate("img => img.naturalWidth") == 1200
+    assert page.locator("#live-view").evaluate("img => img.naturalHeight") == 900
+    expect(page.locator("#live-overlay line")).to_have_count(2)
+    expect(page.locator("#jog-step")).to_have_value("50")
+
+
+def test_live_view_refreshes_one_request_at_a_time(page: Page):
+    requests = []
+    page.on("request", lambda r: requests.append(r.url) if "/camera/frame.png" in r.url else None)
+    open_shell(page)
+    page.wait_for_timeout(2500)
+    counters = [int(re.search(r"[?&]t=(\d+)", url).group(1)) for url in requests]
+    assert 3 <= len(counters) <= 8, f"about 2 frames a second expected, got {len(counters)} in ~2.5 s"
+    assert counters == sorted(set(counters)), "each request has a new, increasing counter"
+
+
+def test_jog_moves_the_stage_and_the_view(page: Page, api):
+    open_shell(page)
+    x0 = um(page.locator("#pos-x").inner_text())
+    y0 = um(page.locator("#pos-y").inner_text())
+    still_a = frame_after(page, 0)
+    still_b = frame_after(page, still_a["frame"])
+    noise = mean_abs_diff(still_a["grey"], still_b["grey"])
+
+    with page.expect_response(lambda r: r.url.endswith("/stage/move")) as move:
+        page.locator("#jog-xp").click()
+    assert move.value.status == 200
+    expect(page.locator("#pos-x")).not_to_have_text(f"{x0:.2f} µm", timeout=TIMEOUT_MS)
+    x1 = um(page.locator("#pos-x").inner_text())
+    assert x1 - x0 == pytest.approx(50.0, abs=0.5)
+    assert um(page.locator("#pos-y").inner_text()) == pytest.approx(y0, abs=0.5)
+    _, rig = api("GET", f"/rigs/{RIG}")
+    assert rig["position"]["x_um"] == pytest.approx(x1, abs=0.006)
+
+    # The frame in flight at the move may predate it; the one after that was asked for later.
+    shown = page.locator("#live-view").evaluate("img => Number(img.dataset.frame)")
+    moved = frame_after(page, shown + 1)
+    change = mean_abs_diff(still_b["grey"], moved["grey"])
+    assert change > max(5 * noise, 1.0), f"view change {change:.2f} vs frame noise {noise:.2f}"
+
+
+def test_goto_outside_limits_shows_the_field_and_does_not_move(page: Page, api):
+    open_shell(page)
+    _, before = api("GET", f"/rigs/{RIG}")
+    beyond = before["limits"]["x"]["max_um"] + 1000.0
+    page.locator("#goto-x").fill(str(beyond))
+    page.locator("#goto-y").fill(str(before["position"]["y_um"]))
+    with page.expect_response(lambda r: r.url.endswith("/stage/move")) as move:
+        page.locator("#goto-submit").click()
+    assert move.value.status == 422
+    message = page.locator("#message")
+    expect(message).to_be_visible()
+    expect(message).to_have_class(re.compile(r"\berror\b"))
+    expect(message.locator(".field")).to_have_text("x_um")
+    error = move.value.json()["error"]
+    expect(message).to_contain_text(error["message"])
+    _, after = api("GET", f"/rigs/{RIG}")
+    assert after["position"] == before["position"]
+    assert um(page.locator("#pos-x").inner_text()) == pytest.approx(before["position"]["x_um"], abs=0.006)
+
+
+def test_goto_inside_limits_moves_there(page: Page, api):
+    open_shell(page)
+    _, before = api("GET", f"/rigs/{RIG}")
+    target_x = before["position"]["x_um"] - 120.0
+    page.locator("#goto-x").fill(str(target_x))
+    page.locator("#goto-y").fill(str(before["position"]["y_um"]))
+    page.locator("#goto-submit").click()
+    expect(page.locator("#pos-x")).to_have_text(f"{target_x:.2f} µm", timeout=TIMEOUT_MS)
+    expect(page.locator("#message")).to_be_hidden()
+
+
+def test_goto_rejects_an_empty_field_without_a_request(page: Page):
+    open_shell(page)
+    moves = []
+    page.on("request", lambda r: moves.append(r.url) if r.url.endswith("/stage/move") else None)
+    page.locator("#goto-x").fill("")
+    page.locator("#goto-submit").click()
+    expect(page.locator("#message .field")).to_have_text("x_um")
+    assert moves == []
+
+
+def test_halt_answers(page: Page, api):
+    open_shell(page)
+    with page.expect_response(lambda r: r.url.endswith("/stage/halt")) as halt:
+        page.locator("#halt").click()
+    assert halt.value.status == 200
+    expect(page.locator("#message")).to_have_text("Stage halted.")
+    expect(page.locator("#halt")).to_be_enabled()
+    _, rig = api("GET", f"/rigs/{RIG}")
+    expect(page.locator("#rig-status")).to_have_text(rig["status"])
+
+
+def test_screenshot(page: Page):
+    """Not an assertion of looks: a picture for a human to check the layout (not committed)."""
+    page.set_viewport_size({"width": 1400, "height": 900})
+    open_shell(page)
+    page.screenshot(path="/tmp/rigcal-shell.png", full_page=True)

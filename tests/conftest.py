@@ -1,0 +1,84 @@
+"""Shared fixtures: settings in a temporary data dir, and a real uvicorn server on a free port."""
+
+import socket
+import threading
+import time
+
+import httpx
+import pytest
+import uvicorn
+
+from rigcal.config import Settings
+from rigcal.main import create_app
+
+
+def free_port() -> int:
+    """Return a free TCP port on loopback."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+class LiveServer:
+    """A uvicorn server running create_app(settings) in a thread, reached over real HTTP."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.app = create_app(settings)
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, daemon=True)
+
+    def start(self) -> "LiveServer":
+        """Start and wait until the server answers (bounded)."""
+        self._thread.start()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            if self._server.started:
+                return self
+            time.sleep(0.05)
+        raise RuntimeError("server did not start within 30 s")
+
+    def stop(self) -> None:
+        """Stop the server and wait for its thread."""
+        self._server.should_exit = True
+        self._thread.join(30)
+
+    @property
+    def state(self):
+        """The app state the lifespan built (rigs, runner, sessions)."""
+        return self.app.state.rigcal
+
+
+@pytest.fixture
+def settings(tmp_path) -> Settings:
+    """Settings with a fresh data dir and the default virtual rig."""
+    return Settings(data_dir=tmp_path / "data")
+
+
+@pytest.fixture
+def server(settings):
+    """A running server on the default virtual rig."""
+    live = LiveServer(settings).start()
+    yield live
+    live.stop()
+
+
+@pytest.fixture
+def client(server):
+    """An HTTP client for the running server."""
+    with httpx.Client(base_url=server.url, timeout=60) as http:
+        yield http
+
+
+def wait_for_job(client: httpx.Client, job_id: str, *, timeout_s: float = 120.0) -> dict:
+    """Poll a job until it reaches a terminal state (bounded)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/v1/jobs/{job_id}").json()
+        if job["state"] in ("succeeded", "failed", "cancelled", "interrupted"):
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} did not finish within {timeout_s} s")
