@@ -16,6 +16,7 @@ from rigcal.devices.rigfile import load_rigs
 from rigcal.jobs.runner import JobRunner
 from rigcal.storage.db import make_engine, make_session_factory, upgrade_database
 from rigcal.storage.framestore import FrameStore
+from rigcal.storage.rigs_repo import upsert_rigs
 
 FRONTEND_DIR = Path(__file__).resolve().parents[2] / "frontend"
 log = logging.getLogger(__name__)
@@ -31,6 +32,9 @@ def build_state(*, settings: Settings) -> AppState:
     frames = FrameStore(root=settings.data_dir / "frames")
     rig_registry = load_rigs(path=settings.rig_config, preset=settings.virtual_preset, seed=settings.virtual_seed,
                              time_scale=settings.virtual_time_scale)
+    upsert_rigs(sessions=sessions, rigs=[{"id": r.id, "name": r.name, "kind": r.kind,
+                                          "config": {"preset": getattr(r.truth, "preset", None)}}
+                                         for r in rig_registry.all()])
     runner = JobRunner(sessions=sessions, rigs=rig_registry, frames=frames)
     runner.recover_interrupted()
     return AppState(settings=settings, engine=engine, sessions=sessions, frames=frames, rigs=rig_registry,

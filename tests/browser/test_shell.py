@@ -67,16 +67,52 @@ def test_page_shows_rig_status_and_a_live_frame(page: Page, api):
     assert page.locator("#live-view").evaluate("img => img.naturalHeight") == 900
     expect(page.locator("#live-overlay line")).to_have_count(2)
     expect(page.locator("#jog-step")).to_have_value("50")
+    # plotly.js comes from /vendor (lab PCs are offline), not from a CDN.
+    assert page.evaluate("window.Plotly && Plotly.version") == "4.1.1"
 
 
 def test_live_view_refreshes_one_request_at_a_time(page: Page):
-    requests = []
-    page.on("request", lambda r: requests.append(r.url) if "/camera/frame.png" in r.url else None)
+    is_frame = lambda r: "/camera/frame.png" in r.url  # noqa: E731
+    counters, outstanding, most_outstanding = [], [0], [0]
+
+    def started(request):
+        if is_frame(request):
+            counters.append(int(re.search(r"[?&]t=(\d+)", request.url).group(1)))
+            outstanding[0] += 1
+            most_outstanding[0] = max(most_outstanding[0], outstanding[0])
+
+    def ended(request):
+        if is_frame(request):
+            outstanding[0] -= 1
+
+    page.on("request", started)
+    page.on("requestfinished", ended)
+    page.on("requestfailed", ended)
     open_shell(page)
     page.wait_for_timeout(2500)
-    counters = [int(re.search(r"[?&]t=(\d+)", url).group(1)) for url in requests]
+    assert most_outstanding[0] == 1, "a frame is asked for only after the previous one settled"
     assert 3 <= len(counters) <= 8, f"about 2 frames a second expected, got {len(counters)} in ~2.5 s"
     assert counters == sorted(set(counters)), "each request has a new, increasing counter"
+
+
+SET_HIDDEN_JS = """(hidden) => {
+  Object.defineProperty(document, "hidden", {value: hidden, configurable: true});
+  document.dispatchEvent(new Event("visibilitychange"));
+}"""
+
+
+def test_live_view_pauses_while_the_tab_is_hidden(page: Page):
+    frames = []
+    page.on("request", lambda r: frames.append(r.url) if "/camera/frame.png" in r.url else None)
+    open_shell(page)
+    page.evaluate(SET_HIDDEN_JS, True)
+    page.wait_for_timeout(300)  # a frame already in flight settles; once hidden it asks for no next
+    paused_at = len(frames)
+    page.wait_for_timeout(1500)
+    assert len(frames) == paused_at, "no frame is asked for while the tab is hidden"
+    page.evaluate(SET_HIDDEN_JS, False)
+    page.wait_for_timeout(1500)
+    assert len(frames) > paused_at, "the live view resumes when the tab is shown again"
 
 
 def test_jog_moves_the_stage_and_the_view(page: Page, api):

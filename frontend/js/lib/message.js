@@ -8,6 +8,8 @@ function show(kind, ...children) {
   box.className = `message ${kind}`;
   box.replaceChildren(...children);
   box.hidden = false;
+  // In a short window the area may be scrolled away from the button that was pressed.
+  box.scrollIntoView({ block: "nearest" });
 }
 
 export function showInfo(text) {

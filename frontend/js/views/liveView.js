@@ -7,44 +7,54 @@ import { byId } from "../lib/dom.js";
 import { startPoller } from "../lib/poller.js";
 
 const FRAME_INTERVAL_MS = 500;
-// A frame that hangs this long is abandoned; setting a new src cancels it in the browser.
+// A frame that hangs this long is abandoned (and its request cancelled) so the loop goes on.
 const FRAME_TIMEOUT_MS = 10000;
 
 let counter = 0; // never reset: each URL is new, so no cache can hand back an old frame
+let generation = 0; // bumped per start, so a frame of a rig no longer shown is dropped
 
-function loadInto(img, url) {
+// Load off screen, then swap the element in. Changing the src of the shown <img> would blank it
+// (naturalWidth 0) until the new frame arrives; a swap always shows a complete frame, and a failed
+// frame leaves the last good one in view.
+function loadOffscreen(url) {
   return new Promise((resolve) => {
+    const img = new Image();
     const finish = (ok) => {
       clearTimeout(timer);
-      img.removeEventListener("load", onLoad);
-      img.removeEventListener("error", onError);
-      resolve(ok);
+      if (!ok) img.src = ""; // cancels a request that is still pending
+      resolve(ok ? img : null);
     };
-    const onLoad = () => finish(true);
-    const onError = () => finish(false);
     const timer = setTimeout(() => finish(false), FRAME_TIMEOUT_MS);
-    img.addEventListener("load", onLoad);
-    img.addEventListener("error", onError);
+    img.onload = () => img.decode().then(() => finish(true), () => finish(false));
+    img.onerror = () => finish(false);
     img.src = url;
   });
 }
 
-async function refresh(rigId) {
+function swapIn(fresh, t) {
+  const shown = byId("live-view");
+  fresh.id = shown.id;
+  fresh.alt = shown.alt;
+  fresh.dataset.frame = String(t); // lets tests (and humans) see which frame is shown
+  shown.replaceWith(fresh);
+}
+
+async function refresh(rigId, gen) {
   counter += 1;
   const t = counter;
-  const img = byId("live-view");
-  const ok = await loadInto(img, cameraFrameUrl(rigId, t));
-  byId("live-frame").classList.toggle("stale", !ok);
-  if (ok) img.dataset.frame = String(t); // lets tests (and humans) see which frame is shown
-  byId("live-caption").textContent = ok
-    ? `frame ${t} · ${img.naturalWidth}×${img.naturalHeight} px · ${new Date().toLocaleTimeString()}`
+  const fresh = await loadOffscreen(cameraFrameUrl(rigId, t));
+  if (gen !== generation) return;
+  if (fresh) swapIn(fresh, t);
+  byId("live-frame").classList.toggle("stale", !fresh);
+  byId("live-caption").textContent = fresh
+    ? `frame ${t} · ${fresh.naturalWidth}×${fresh.naturalHeight} px · ${new Date().toLocaleTimeString()}`
     : `frame ${t} failed to load — retrying`;
 }
 
 // The overlay's viewBox is the camera in pixels. Pixel centres sit at integer (u, v) (DESIGN.md),
 // so pixel u spans [u, u+1] in SVG units and the centre ((W−1)/2, (H−1)/2) lands at (W/2, H/2).
 export function setCameraSize(widthPx, heightPx) {
-  byId("live-frame").style.aspectRatio = `${widthPx} / ${heightPx}`;
+  byId("live-frame").style.setProperty("--aspect", String(widthPx / heightPx));
   byId("live-overlay").setAttribute("viewBox", `0 0 ${widthPx} ${heightPx}`);
   const cx = widthPx / 2;
   const cy = heightPx / 2;
@@ -59,5 +69,7 @@ export function setCameraSize(widthPx, heightPx) {
 }
 
 export function startLiveView(rigId) {
-  return startPoller(() => refresh(rigId), FRAME_INTERVAL_MS);
+  generation += 1;
+  const gen = generation;
+  return startPoller(() => refresh(rigId, gen), FRAME_INTERVAL_MS);
 }

@@ -55,7 +55,7 @@ def test_reversal_loses_the_backlash_and_directions_scale_differently():
     stage.move_rel(dx_um=-1000, dy_um=0)
     x2 = stage.true_lab_um()[0]
     assert x1 == pytest.approx(1000 * 1.001 - 1.5)
-    assert x1 - x2 == pytest.approx(1000 * 0.998 + 3.0), "reversal: scale of − plus the full backlash"
+    assert x1 - x2 == pytest.approx(1000 * 0.998 - 3.0), "reversal: scale of −, less the lost backlash"
 
 
 def test_squareness_tilts_the_y_travel():

@@ -34,11 +34,11 @@ class GaugeTruth:
     """True geometry and sensor behaviour of the three-axis rig; tests read it as ground truth.
 
     Axis units are the lab directions of +x, +y, +z travel; a stage at encoder (x, y, z) has moved the block
-    by Σ scale_i·q_i·e_i. The block is turned by Θ about its corner P6, about U, then V, then W (fixed axes;
-eq. 14 prints the other order, see build_rotation). Beams are
-    given by their direction angles (α, β, γ) against U, V, W (§4.2); A faces the block's X test surface along
-    +U, B the Y surface along +V, C the Z surface along +W. Each sensor is aimed at the centre of its test
-    surface and set so that it reads origin_reading_um with the stage at the encoder origin.
+    by Σ scale_i·q_i·e_i. The block is turned by Θ about its corner P6: about U, then V, then W (fixed axes;
+    eq. 14 prints the other order, see build_rotation). Beams are given by their direction angles (α, β, γ)
+    against U, V, W (§4.2); A faces the block's X test surface along +U, B the Y surface along +V, C the Z
+    surface along +W. Each sensor is aimed at the centre of its test surface and set so that it reads
+    origin_reading_um with the stage at the encoder origin.
     """
 
     x_axis_unit: tuple[float, float, float] = (1.0, 0.0, 0.0)
@@ -81,8 +81,7 @@ eq. 14 prints the other order, see build_rotation). Beams are
             if build_beam_unit(angles_deg=getattr(self, name)) @ normals[:, k] <= 0.0:
                 raise ValidationError(f"{name}: sensor {SENSOR_NAMES[k]} does not face its test surface",
                                       field=name)
-        positive = ("standoff_mm", "range_um", "speed_um_s")
-        for name in positive:
+        for name in ("standoff_mm", "range_um", "speed_um_s"):
             if not getattr(self, name) > 0:
                 raise ValidationError(f"{name} must be positive", field=name)
         for name in ("encoder_scale", "block_size_mm"):

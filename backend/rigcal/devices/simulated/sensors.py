@@ -29,8 +29,6 @@ def build_beam_unit(*, angles_deg) -> np.ndarray:
 class VirtualLaserSensor(DisplacementSensor):
     """One simulated laser displacement sensor; its rig supplies each reading (nan when out of range)."""
 
-    kind = "sensor"
-
     def __init__(self, *, name: str, sample_um: Callable[[], float]) -> None:
         super().__init__(name=name)
         self._sample_um = sample_um
