@@ -8,12 +8,12 @@ def test_health_reports_version_database_and_rigs(client):
     body = client.get("/api/v1/health").json()
     assert body["status"] == "ok" and body["database"] == "ok"
     assert body["version"] == "0.1.0"
-    assert body["rigs"] == [{"id": "virtual", "status": "idle"}]
+    assert body["rigs"] == [{"id": "virtual", "status": "idle"}, {"id": "virtual-xyz", "status": "idle"}]
 
 
 def test_rig_list_and_status(client):
     rigs = client.get("/api/v1/rigs").json()
-    assert [r["id"] for r in rigs] == ["virtual"]
+    assert [r["id"] for r in rigs] == ["virtual", "virtual-xyz"]
     rig = client.get("/api/v1/rigs/virtual").json()
     assert rig["position"] == {"x_um": 0.0, "y_um": 0.0, "z_um": None}
     assert rig["limits"]["x"] == {"min_um": -12500.0, "max_um": 12500.0}
@@ -86,3 +86,12 @@ def test_openapi_documents_the_public_routes(client):
                  "/api/v1/rigs/{rig_id}/stage/halt", "/api/v1/rigs/{rig_id}/camera/frame.png",
                  "/api/v1/jobs/{job_id}", "/api/v1/jobs/{job_id}/events", "/api/v1/jobs/{job_id}/cancel"):
         assert path in paths, path
+
+
+def test_xyz_rig_has_z_and_three_sensors_and_no_camera(client):
+    rig = client.get("/api/v1/rigs/virtual-xyz").json()
+    assert rig["has_z"] and rig["sensors"] == ["A", "B", "C"] and rig["camera"] is None
+    rig = client.post("/api/v1/rigs/virtual-xyz/stage/move", json={"x_um": 0, "y_um": 0, "z_um": 250.0}).json()
+    assert rig["position"]["z_um"] == 250.0
+    resp = client.get("/api/v1/rigs/virtual-xyz/camera/frame.png")
+    assert resp.status_code == 409 and resp.json()["error"]["field"] == "rig_id"

@@ -98,15 +98,28 @@ def detect_features(*, image: np.ndarray, max_features: int = 4000, mask: np.nda
 
 
 def _match_global(da: np.ndarray, db: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return index pairs passing Lowe's ratio test over all descriptors of b."""
-    if len(db) < 2:
+    """Return index pairs passing Lowe's ratio test, where the runner-up may also be a twin in frame a itself.
+
+    Counting a's own near-duplicates as rivals drops the features of a periodic pattern (the ruler's grid
+    crossings), which would otherwise match their look-alikes at the same pixel position in b.
+    """
+    if len(db) < 2 or len(da) < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(da, db, k=2)
+    matcher = cv2.BFMatcher(cv2.NORM_L2)
+    knn = matcher.knnMatch(da, db, k=2)
+    own = matcher.knnMatch(da, da, k=2)
+    twin = np.full(len(da), np.inf)
+    for pair in own:
+        for m in pair:
+            if m.trainIdx != m.queryIdx:
+                twin[m.queryIdx] = min(twin[m.queryIdx], m.distance)
     ia, ib = [], []
     for pair in knn:
-        if len(pair) == 2 and pair[0].distance < ratio * pair[1].distance:
-            ia.append(pair[0].queryIdx)
-            ib.append(pair[0].trainIdx)
+        if len(pair) == 2:
+            best, second = pair
+            if best.distance < ratio * min(second.distance, twin[best.queryIdx]):
+                ia.append(best.queryIdx)
+                ib.append(best.trainIdx)
     return np.asarray(ia, np.int64), np.asarray(ib, np.int64)
 
 

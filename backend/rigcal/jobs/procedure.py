@@ -18,6 +18,7 @@ class JobContext:
     frames: Any
     report: Callable[[float, str], None]
     cancel_event: threading.Event = field(default_factory=threading.Event)
+    publish: Callable[[dict], None] = lambda _partial: None
 
     def check_cancel(self) -> None:
         """Raise JobCancelled if a cancel (or halt) was requested."""

@@ -52,7 +52,9 @@ class JobRunner:
             if rig_id:
                 self._rig_holders[rig_id] = job.id
         ctx = JobContext(job_id=job.id, rig=rig, sessions=self._sessions, frames=self._frames,
-                         report=lambda p, m: self._report(job.id, p, m), cancel_event=cancel)
+                         report=lambda p, m: self._report(job.id, p, m), cancel_event=cancel,
+                         publish=lambda partial: jobs_repo.update_job(sessions=self._sessions, job_id=job.id,
+                                                                      result=partial))
         thread = threading.Thread(target=self._run, args=(procedure, ctx, rig_id), name=f"job-{job.id[:8]}",
                                   daemon=True)
         self._threads[job.id] = thread

@@ -29,6 +29,7 @@ class CaptureProcedure(Procedure):
         capture = captures_repo.create_capture(sessions=ctx.sessions, kind="grid", source="sequence",
                                                meta=self.meta, rig_id=ctx.rig.id, job_id=ctx.job_id)
         self.capture_id = capture.id
+        ctx.publish(self.result(ctx))
         return len(self.plan.steps)
 
     def step(self, ctx: JobContext, index: int) -> str:
@@ -44,6 +45,7 @@ class CaptureProcedure(Procedure):
             bit_depth=16 if shot.image.dtype.itemsize == 2 else 8, x_um=shot.x_um, y_um=shot.y_um,
             x_meas_um=shot.x_meas_um, y_meas_um=shot.y_meas_um)
         self._frames += 1
+        ctx.publish(self.result(ctx))  # lets the browser show thumbnails as frames arrive
         return f"frame {self._frames} of {self.plan.frame_count}"
 
     def result(self, ctx: JobContext) -> dict:
