@@ -1,10 +1,11 @@
-// Entry point: header (name, version, health), the rig selector, the tab bar and the Rig view.
+// Entry point: header (name, version, health), the rig selector, the tab bar, the Rig and Capture views.
 
 import { getHealth, listRigs } from "./api/client.js";
 import { byId, el } from "./lib/dom.js";
 import { showError } from "./lib/message.js";
 import { startPoller } from "./lib/poller.js";
 import { bindTabs } from "./lib/tabs.js";
+import { initCaptureView, setCaptureTabActive } from "./views/captureView.js";
 import { initRigView, selectRig, setRigTabActive } from "./views/rigView.js";
 
 const HEALTH_INTERVAL_MS = 5000;
@@ -47,7 +48,12 @@ function fillRigSelect(rigs) {
 async function main() {
   startPoller(pollHealth, HEALTH_INTERVAL_MS);
   initRigView();
-  bindTabs((name) => setRigTabActive(name === "rig"));
+  // The rig chosen on the Rig tab is the one a capture runs on.
+  initCaptureView({ getRigId: () => byId("rig-select").value || null });
+  bindTabs((name) => {
+    setRigTabActive(name === "rig");
+    setCaptureTabActive(name === "capture");
+  });
   try {
     const rigs = await listRigs();
     if (rigs.length === 0) throw new Error("no rig is configured on the server");

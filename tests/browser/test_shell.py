@@ -67,8 +67,29 @@ def test_page_shows_rig_status_and_a_live_frame(page: Page, api):
     assert page.locator("#live-view").evaluate("img => img.naturalHeight") == 900
     expect(page.locator("#live-overlay line")).to_have_count(2)
     expect(page.locator("#jog-step")).to_have_value("50")
-    # plotly.js comes from /vendor (lab PCs are offline), not from a CDN.
-    assert page.evaluate("window.Plotly && Plotly.version") == "4.1.1"
+
+
+LOAD_PLOTLY_JS = """async () => {
+  const { loadPlotly } = await import("/js/lib/plotly.js");
+  const [a, b] = await Promise.all([loadPlotly(), loadPlotly()]);
+  const again = await loadPlotly();
+  return {version: a.version, same: a === b && b === again && a === window.Plotly,
+          tags: document.querySelectorAll('script[src*="plotly"]').length};
+}"""
+
+
+def test_plotly_is_loaded_on_first_use_only(page: Page):
+    plotly_requests = []
+    is_library = lambda url: "plotly" in url and "/js/lib/" not in url  # noqa: E731 (not the loader)
+    page.on("request", lambda r: plotly_requests.append(r.url) if is_library(r.url) else None)
+    open_shell(page)
+    # Parsing the 4.8 MB file blocks ~2.5 s, so the page must not load it at start.
+    assert plotly_requests == []
+    assert page.evaluate("typeof window.Plotly") == "undefined"
+    loaded = page.evaluate(LOAD_PLOTLY_JS)
+    assert loaded == {"version": "4.1.1", "same": True, "tags": 1}
+    # From /vendor (lab PCs are offline), not from a CDN; and asked for once.
+    assert len(plotly_requests) == 1 and plotly_requests[0].endswith("/vendor/plotly-4.1.1.min.js")
 
 
 def test_live_view_refreshes_one_request_at_a_time(page: Page):

@@ -15,9 +15,13 @@ from scipy.spatial import cKDTree
 _MIN_INLIERS = 8
 _MAX_HYPOTHESES = 1500
 _REFINE_ROUNDS = 6
-_COARSE_FEATURES = 800  # the largest keypoints matched globally when there is no prior
-_AMBIGUITY = 0.5  # a rival consensus this large (relative) makes the registration not ok
+_COARSE_FEATURES = 800  # at most this many of the largest keypoints are matched globally without a prior
+_COARSE_MIN = 100
+_COARSE_SIZE_RATIO = 1.5
+_AMBIGUITY = 0.67  # a rival consensus this large (relative) makes the registration not ok
 _FINE_GATE_PX = 6.0
+_MAX_DESCRIPTOR_DIST = 0.55
+_GATED_CANDIDATES = 12.0  # above this many keypoints per gate, gating follows a global match instead
 
 
 @dataclass(frozen=True)
@@ -125,14 +129,18 @@ def _match_global(da: np.ndarray, db: np.ndarray, ratio: float) -> tuple[np.ndar
 
 def _match_gated(fa: FrameFeatures, fb: FrameFeatures, prior: np.ndarray, gate_px: float,
                  ratio: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return index pairs whose b point lies within gate_px of a + prior, ratio-tested among those candidates."""
+    """Return index pairs whose b point lies within gate_px of a + prior, ratio-tested among those candidates.
+
+    A lone candidate has no runner-up, so every match must also be closer than _MAX_DESCRIPTOR_DIST of
+    the descriptors' typical norm (a genuine match sits near 0.25 of it, an unrelated one near 1).
+    """
     tree = cKDTree(fb.keypoints_px.astype(np.float64))
     cands = tree.query_ball_point(fa.keypoints_px.astype(np.float64) + prior, r=gate_px)
     lens = np.fromiter((len(c) for c in cands), np.int64, len(cands))
     if lens.sum() == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     qa = np.repeat(np.arange(len(cands)), lens)
-    qb = np.fromiter((j for c in cands for j in c), np.int64, int(lens.sum()))
+    qb = np.concatenate([np.asarray(c, np.int64) for c in cands if c])
     dist = np.linalg.norm(fa.descriptors[qa] - fb.descriptors[qb], axis=1)
     order = np.lexsort((dist, qa))
     qa, qb, dist = qa[order], qb[order], dist[order]
@@ -140,7 +148,8 @@ def _match_gated(fa: FrameFeatures, fb: FrameFeatures, prior: np.ndarray, gate_p
     nxt = first + 1
     has_second = (nxt < len(qa)) & (qa[np.minimum(nxt, len(qa) - 1)] == qa[first])
     second = np.where(has_second, dist[np.minimum(nxt, len(qa) - 1)], np.inf)
-    keep = dist[first] < ratio * second
+    norm = float(np.median(np.linalg.norm(fa.descriptors, axis=1)))
+    keep = (dist[first] < ratio * second) & (dist[first] < _MAX_DESCRIPTOR_DIST * norm)
     return qa[first][keep], qb[first][keep]
 
 
@@ -169,11 +178,19 @@ def _consensus(d: np.ndarray, tol: float, rng: np.random.Generator) -> tuple[np.
     return _refine(d, hyp[int(np.argmax(counts))], tol)
 
 
-def _largest(features: FrameFeatures, n: int) -> np.ndarray:
-    """Return the indices of the n largest-scale keypoints (small ones sit on the periodic grid and alias)."""
-    if len(features.sizes_px) <= n:
-        return np.arange(len(features.sizes_px))
-    return np.sort(np.argpartition(-features.sizes_px, n - 1)[:n])
+def _distinctive(features: FrameFeatures) -> np.ndarray:
+    """Return the indices of the coarse-stage keypoints: the largest ones, above 1.5× the median size.
+
+    Keypoints about as small as the grid's line width describe nothing but the periodic crossings, whose
+    look-alikes at the same pixel position (same distortion, same vignetting) would win a global match.
+    """
+    sizes = features.sizes_px
+    big = np.flatnonzero(sizes > _COARSE_SIZE_RATIO * np.median(sizes)) if len(sizes) else np.zeros(0, np.int64)
+    if len(big) < _COARSE_MIN:
+        big = np.argsort(-sizes, kind="stable")[:_COARSE_MIN]
+    if len(big) > _COARSE_FEATURES:
+        big = big[np.argsort(-sizes[big], kind="stable")[:_COARSE_FEATURES]]
+    return np.sort(big)
 
 
 def _subset(features: FrameFeatures, idx: np.ndarray) -> FrameFeatures:
@@ -209,11 +226,18 @@ def register_pair(*, features_a: FrameFeatures, features_b: FrameFeatures,
         gate = float(gate_px) if gate_px is not None else max(64.0, 0.2 * float(np.hypot(*prior)))
         if not gate > 0:
             raise ValueError(f"gate_px must be > 0, got {gate_px}")
-        sa, sb = features_a, features_b
-        ia, ib = _match_gated(sa, sb, prior, gate, ratio)
+        density = len(features_b.keypoints_px) / float(features_b.width_px * features_b.height_px)
+        if density * np.pi * gate * gate <= _GATED_CANDIDATES:
+            sa, sb = features_a, features_b
+            ia, ib = _match_gated(sa, sb, prior, gate, ratio)
+        else:  # a wide gate: match the distinctive keypoints globally, keep those that agree with the prior
+            sa, sb = _subset(features_a, _distinctive(features_a)), _subset(features_b, _distinctive(features_b))
+            ia, ib = _match_global(sa.descriptors, sb.descriptors, ratio)
+            near = np.sum((sb.keypoints_px[ib] - sa.keypoints_px[ia] - prior) ** 2, axis=1) <= gate * gate
+            ia, ib = ia[near], ib[near]
     else:
-        sa = _subset(features_a, _largest(features_a, _COARSE_FEATURES))
-        sb = _subset(features_b, _largest(features_b, _COARSE_FEATURES))
+        sa = _subset(features_a, _distinctive(features_a))
+        sb = _subset(features_b, _distinctive(features_b))
         ia, ib = _match_global(sa.descriptors, sb.descriptors, ratio)
     if len(ia) < _MIN_INLIERS:
         return fail(f"only {len(ia)} matches pass the ratio test (need {_MIN_INLIERS})", len(ia))

@@ -142,10 +142,9 @@ class JobRunner:
                                      "error": exc.to_dict()["error"], "result": procedure.partial_result(ctx)}
 
     def _finish(self, job_id: str, state: JobState, values: dict, rig_id: str | None) -> None:
-        try:
-            self._transition(job_id, state, **values)
-        finally:
-            with self._lock:
-                if rig_id and self._rig_holders.get(rig_id) == job_id:
-                    del self._rig_holders[rig_id]
-                self._cancel.pop(job_id, None)
+        # Free the rig first: once a client sees the final state, the rig must already accept new work.
+        with self._lock:
+            if rig_id and self._rig_holders.get(rig_id) == job_id:
+                del self._rig_holders[rig_id]
+            self._cancel.pop(job_id, None)
+        self._transition(job_id, state, **values)

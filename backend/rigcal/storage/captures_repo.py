@@ -1,5 +1,6 @@
 """Persistence of captures and their frames."""
 
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload, sessionmaker
 
 from rigcal.errors import NotFoundError
@@ -36,3 +37,35 @@ def get_capture(*, sessions: sessionmaker[Session], capture_id: int) -> CaptureR
         if capture is None:
             raise NotFoundError(f"no capture {capture_id}", field="capture_id")
         return capture
+
+
+def create_capture_with_frames(*, sessions: sessionmaker[Session], kind: str, source: str, meta: dict,
+                               frames: list[dict], status: str = "complete", rig_id: str | None = None,
+                               job_id: str | None = None) -> CaptureRecord:
+    """Store a capture and all its frame rows in one transaction: all of them, or none on any failure."""
+    capture = CaptureRecord(kind=kind, source=source, meta=meta, rig_id=rig_id, job_id=job_id, status=status)
+    with sessions.begin() as session:
+        session.add(capture)
+        session.flush()
+        session.add_all([FrameRecord(capture_id=capture.id, **values) for values in frames])
+    return capture
+
+
+def list_captures_with_frame_counts(*, sessions: sessionmaker[Session]) -> list[tuple[CaptureRecord, int]]:
+    """Return every capture (oldest first) with its number of frames."""
+    query = (select(CaptureRecord, func.count(FrameRecord.id)).outerjoin(FrameRecord)
+             .group_by(CaptureRecord.id).order_by(CaptureRecord.id))
+    with sessions() as session:
+        return [(capture, count) for capture, count in session.execute(query).all()]
+
+
+def get_frame(*, sessions: sessionmaker[Session], capture_id: int, index: int) -> FrameRecord:
+    """Return one frame of a capture by index, or raise NotFoundError naming what is missing."""
+    with sessions() as session:
+        if session.get(CaptureRecord, capture_id) is None:
+            raise NotFoundError(f"no capture {capture_id}", field="capture_id")
+        frame = session.scalars(select(FrameRecord).where(FrameRecord.capture_id == capture_id,
+                                                          FrameRecord.index == index)).one_or_none()
+        if frame is None:
+            raise NotFoundError(f"capture {capture_id} has no frame {index}", field="index")
+        return frame

@@ -2,13 +2,28 @@
 
 from datetime import datetime, timezone
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text, UniqueConstraint
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, String, Text, TypeDecorator, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
 def utc_now() -> datetime:
     """Return the current time, timezone-aware UTC."""
     return datetime.now(timezone.utc)
+
+
+class UtcDateTime(TypeDecorator):
+    """A timezone-aware UTC timestamp, also on SQLite (which stores no zone)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value, dialect):
+        return None if value is None else value.astimezone(timezone.utc)
+
+    def process_result_value(self, value, dialect):
+        if value is None:
+            return None
+        return value.replace(tzinfo=timezone.utc) if value.tzinfo is None else value.astimezone(timezone.utc)
 
 
 class Base(DeclarativeBase):
@@ -22,7 +37,7 @@ class RigRecord(Base):
     name: Mapped[str] = mapped_column(String(200))
     kind: Mapped[str] = mapped_column(String(40))
     config: Mapped[dict] = mapped_column(JSON, default=dict)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
 
 class CaptureRecord(Base):
@@ -35,7 +50,7 @@ class CaptureRecord(Base):
     source: Mapped[str] = mapped_column(String(40))
     status: Mapped[str] = mapped_column(String(20), default="complete")
     meta: Mapped[dict] = mapped_column(JSON, default=dict)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
     frames: Mapped[list["FrameRecord"]] = relationship(
         back_populates="capture", order_by="FrameRecord.index", cascade="all, delete-orphan")
@@ -58,7 +73,7 @@ class FrameRecord(Base):
     z_um: Mapped[float | None] = mapped_column(Float, nullable=True)
     x_meas_um: Mapped[float | None] = mapped_column(Float, nullable=True)
     y_meas_um: Mapped[float | None] = mapped_column(Float, nullable=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
     capture: Mapped[CaptureRecord] = relationship(back_populates="frames")
 
@@ -71,7 +86,7 @@ class SweepRecord(Base):
     job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
     source: Mapped[str] = mapped_column(String(40))
     meta: Mapped[dict] = mapped_column(JSON, default=dict)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
     points: Mapped[list["SweepPointRecord"]] = relationship(
         back_populates="sweep", order_by="SweepPointRecord.index", cascade="all, delete-orphan")
@@ -108,9 +123,9 @@ class JobRecord(Base):
     plan: Mapped[dict] = mapped_column(JSON, default=dict)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     error: Mapped[dict | None] = mapped_column(JSON, nullable=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
-    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
-    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
+    started_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(UtcDateTime, nullable=True)
 
 
 class CoefficientSetRecord(Base):
@@ -126,7 +141,7 @@ class CoefficientSetRecord(Base):
     full_model: Mapped[dict] = mapped_column(JSON, default=dict)
     registrations: Mapped[list] = mapped_column(JSON, default=list)
     software_version: Mapped[str] = mapped_column(String(40))
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
 
 class ValidationRunRecord(Base):
@@ -140,7 +155,7 @@ class ValidationRunRecord(Base):
     model: Mapped[str] = mapped_column(String(20))
     params: Mapped[dict] = mapped_column(JSON, default=dict)
     summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
     trials: Mapped[list["ValidationTrialRecord"]] = relationship(
         back_populates="run", order_by="ValidationTrialRecord.index", cascade="all, delete-orphan")

@@ -29,9 +29,13 @@ async function errorFromResponse(response) {
   return new ApiError({ code: "http_error", message }, response.status);
 }
 
+// `body` is sent as JSON, except FormData, which the browser encodes as multipart itself (it must set
+// the Content-Type, boundary included).
 async function request(method, path, body) {
   const init = { method, headers: { Accept: "application/json" } };
-  if (body !== undefined) {
+  if (body instanceof FormData) {
+    init.body = body;
+  } else if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(body);
   }
@@ -59,3 +63,28 @@ export const moveStage = (rigId, target, relative) =>
 // The frame URL is built here so the API prefix lives in one module; `t` defeats caching.
 export const cameraFrameUrl = (rigId, t) =>
   `${BASE}${rigPath(rigId)}/camera/frame.png?t=${t}`;
+
+// `params` holds plan and, when given, step_x_um, step_y_um, columns, rows → {job_id} (202).
+export const startCaptureSequence = (rigId, params) =>
+  request("POST", `${rigPath(rigId)}/capture-sequences`, params);
+
+const jobPath = (jobId) => `/jobs/${encodeURIComponent(jobId)}`;
+export const getJob = (jobId) => request("GET", jobPath(jobId));
+export const cancelJob = (jobId) => request("POST", `${jobPath(jobId)}/cancel`);
+export const jobEventsUrl = (jobId) => `${BASE}${jobPath(jobId)}/events`;
+
+export const listCaptures = () => request("GET", "/captures");
+
+// A capture bundle (ZIP) → {id, frames} (201). The nominal scale is only needed for Fiji
+// TileConfiguration bundles, whose positions are in pixels.
+export function uploadCapture(file, nominalUmPerPx) {
+  const form = new FormData();
+  form.append("file", file, file.name);
+  if (nominalUmPerPx !== null && nominalUmPerPx !== undefined) {
+    form.append("nominal_um_per_px", String(nominalUmPerPx));
+  }
+  return request("POST", "/captures", form);
+}
+
+export const captureFrameUrl = (captureId, index) =>
+  `${BASE}/captures/${encodeURIComponent(captureId)}/frames/${index}.png`;

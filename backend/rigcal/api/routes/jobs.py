@@ -40,7 +40,7 @@ async def _job_events(state: AppState, job_id: str):
     while True:
         job = await asyncio.to_thread(state.runner.get, job_id=job_id)
         body = JobRead.model_validate(job).model_dump(mode="json")
-        snapshot = (body["state"], body["progress"], body["message"])
+        snapshot = (body["state"], body["progress"], body["message"], json.dumps(body["result"], sort_keys=True))
         if snapshot != last:
             last = snapshot
             yield f"event: progress\ndata: {json.dumps(body)}\n\n"

@@ -1,0 +1,68 @@
+"""Captures: upload a bundle, list, read, one frame as PNG, export as a bundle ZIP."""
+
+from fastapi import APIRouter, Depends, File, Form, Request, Response, UploadFile
+from fastapi.routing import APIRoute
+
+from rigcal.api.deps import AppState, get_state
+from rigcal.api.schemas import ErrorRead
+from rigcal.api.schemas_captures import CaptureCreatedRead, CaptureListItemRead, CaptureRead
+from rigcal.jobs.captures import (check_upload_size, export_bundle_zip, import_bundle, list_captures,
+                                  read_capture, read_frame_png, read_upload)
+
+
+class UploadLimitRoute(APIRoute):
+    """Refuse an over-long upload (413) from its Content-Length, before the body is read."""
+
+    def get_route_handler(self):
+        handler = super().get_route_handler()
+
+        async def limited(request: Request) -> Response:
+            if request.method == "POST":
+                check_upload_size(content_length=request.headers.get("content-length"))
+            return await handler(request)
+
+        return limited
+
+
+router = APIRouter(prefix="/captures", tags=["captures"], route_class=UploadLimitRoute)
+ERRORS = {404: {"model": ErrorRead}, 409: {"model": ErrorRead}, 413: {"model": ErrorRead},
+          422: {"model": ErrorRead}}
+
+
+@router.post("", status_code=201, response_model=CaptureCreatedRead, responses=ERRORS)
+def create_capture(file: UploadFile = File(description="the capture bundle (ZIP)"),
+                   nominal_um_per_px: float | None = Form(
+                       default=None, gt=0, allow_inf_nan=False,
+                       description="µm per pixel; required for a Fiji TileConfiguration.txt (positions in pixels)"),
+                   state: AppState = Depends(get_state)) -> dict:
+    """Upload a capture bundle (capture.json + manifest.csv + frames, or a Fiji tile configuration)."""
+    data = read_upload(fileobj=file.file, filename=file.filename or "upload")
+    return import_bundle(sessions=state.sessions, frames=state.frames, data=data,
+                         filename=file.filename or "upload", nominal_um_per_px=nominal_um_per_px)
+
+
+@router.get("", response_model=list[CaptureListItemRead])
+def read_captures(state: AppState = Depends(get_state)) -> list[dict]:
+    """Every capture, oldest first, with its number of frames."""
+    return list_captures(sessions=state.sessions)
+
+
+@router.get("/{capture_id}", response_model=CaptureRead, responses=ERRORS)
+def read_one_capture(capture_id: int, state: AppState = Depends(get_state)) -> dict:
+    """One capture: meta and frames (name, hash, positions in µm, size, bit depth)."""
+    return read_capture(sessions=state.sessions, capture_id=capture_id)
+
+
+@router.get("/{capture_id}/frames/{index}.png", responses={200: {"content": {"image/png": {}}}, **ERRORS})
+def read_capture_frame(capture_id: int, index: int, state: AppState = Depends(get_state)) -> Response:
+    """One stored frame as PNG (8- or 16-bit grayscale, as imported)."""
+    png = read_frame_png(sessions=state.sessions, frames=state.frames, capture_id=capture_id, index=index)
+    return Response(png, media_type="image/png")
+
+
+@router.get("/{capture_id}/bundle.zip", responses={200: {"content": {"application/zip": {}}}, **ERRORS})
+def read_capture_bundle(capture_id: int, state: AppState = Depends(get_state)) -> Response:
+    """The capture as a bundle ZIP that imports back to the same frames and positions."""
+    data = export_bundle_zip(sessions=state.sessions, frames=state.frames, capture_id=capture_id)
+    return Response(data, media_type="application/zip",
+                    headers={"Content-Disposition": f'attachment; filename="capture-{capture_id}.zip"'})

@@ -1,0 +1,70 @@
+"""Overlaps of a capture: which frame pairs overlap, a flat field, and sub-pixel correspondences by
+Lucas–Kanade tracking of corners from one frame into the other, seeded by the pair's coarse shift."""
+
+import cv2
+import numpy as np
+
+
+def plan_pairs(*, positions_um: np.ndarray, J0: np.ndarray, width_px: int, height_px: int,
+               min_overlap: float = 0.1) -> list[tuple[int, int, np.ndarray]]:
+    """Return (i, j, predicted shift u_j − u_i in px) for every pair whose predicted overlap ≥ min_overlap."""
+    pairs = []
+    n = len(positions_um)
+    for i in range(n):
+        for j in range(i + 1, n):
+            shift = J0 @ (positions_um[j] - positions_um[i])
+            overlap = max(0.0, width_px - abs(shift[0])) * max(0.0, height_px - abs(shift[1]))
+            if overlap >= min_overlap * width_px * height_px:
+                pairs.append((i, j, shift))
+    return pairs
+
+
+def estimate_flat_field(*, images: list[np.ndarray], step_px: int = 4) -> np.ndarray:
+    """Estimate the illumination (vignetting × brightness) as a smoothed high percentile across frames.
+
+    The ruler covers a minority of every pixel's frames, so the 80th percentile is the bright field.
+    """
+    stack = np.stack([img[::step_px, ::step_px].astype(np.float32) for img in images])
+    small = np.percentile(stack, 80, axis=0).astype(np.float32)
+    small = cv2.GaussianBlur(small, (0, 0), 25.0 / step_px)
+    height, width = images[0].shape
+    flat = cv2.resize(small, (width, height), interpolation=cv2.INTER_CUBIC)
+    return np.maximum(flat, 1e-3 * max(float(flat.max()), 1.0))
+
+
+def normalise_frame(*, image: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Divide by the flat field and scale to uint8 for the trackers (keeps sub-pixel detail in float)."""
+    ratio = image.astype(np.float32) / flat
+    return np.clip(ratio * 200.0, 0, 255).astype(np.float32)
+
+
+def track_correspondences(*, image_a: np.ndarray, image_b: np.ndarray, shift_px: np.ndarray,
+                          max_points: int = 200, win_px: int = 21, margin_px: int = 24,
+                          fb_tol_px: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Track corners of frame a's overlap into frame b; keep tracks that come back within fb_tol_px."""
+    height, width = image_a.shape
+    mask = np.zeros((height, width), np.uint8)
+    u0, u1 = int(max(0, -shift_px[0]) + margin_px), int(min(width, width - shift_px[0]) - margin_px)
+    v0, v1 = int(max(0, -shift_px[1]) + margin_px), int(min(height, height - shift_px[1]) - margin_px)
+    if u1 <= u0 or v1 <= v0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    mask[v0:v1, u0:u1] = 255
+    a8 = np.clip(image_a, 0, 255).astype(np.uint8)
+    b8 = np.clip(image_b, 0, 255).astype(np.uint8)
+    corners = cv2.goodFeaturesToTrack(a8, maxCorners=max_points, qualityLevel=0.02, minDistance=win_px,
+                                      mask=mask, blockSize=7)
+    if corners is None:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 60, 1e-4)
+    pts_a = cv2.cornerSubPix(a8, corners.astype(np.float32), (5, 5), (-1, -1), criteria)
+    guess = (pts_a + shift_px.astype(np.float32)).astype(np.float32)
+    lk = {"winSize": (win_px, win_px), "maxLevel": 2, "criteria": criteria}
+    pts_b, ok_f, _ = cv2.calcOpticalFlowPyrLK(a8, b8, pts_a, guess.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+    back, ok_b, _ = cv2.calcOpticalFlowPyrLK(b8, a8, pts_b, pts_a.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+    pa, pb, pback = pts_a.reshape(-1, 2), pts_b.reshape(-1, 2), back.reshape(-1, 2)
+    inside = (pb[:, 0] > margin_px / 2) & (pb[:, 0] < width - margin_px / 2) & \
+             (pb[:, 1] > margin_px / 2) & (pb[:, 1] < height - margin_px / 2)
+    good = (ok_f.ravel() == 1) & (ok_b.ravel() == 1) & inside & (np.linalg.norm(pback - pa, axis=1) < fb_tol_px)
+    # a track far from the coarse shift is a jump to a neighbouring grid cell
+    good &= np.linalg.norm(pb - pa - shift_px, axis=1) < 12.0
+    return pa[good].astype(float), pb[good].astype(float)

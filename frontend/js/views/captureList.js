@@ -1,0 +1,45 @@
+// The table of stored captures (GET /captures). Rows are sorted newest first, whatever order the
+// server sends, so a fresh capture or import is always at the top.
+
+import { listCaptures } from "../api/client.js";
+import { byId, el } from "../lib/dom.js";
+
+// Shown in UTC, to the second. The server stores UTC but (with SQLite) sends the time without its
+// zone; read as local time it would shift by the PC's offset, so a stamp without one is taken as UTC.
+function formatCreated(stamp) {
+  if (!stamp) return "—";
+  const text = String(stamp);
+  const date = new Date(/(Z|[+-]\d\d:?\d\d)$/.test(text) ? text : `${text}Z`);
+  return Number.isNaN(date.getTime()) ? text : date.toISOString().slice(0, 19).replace("T", " ");
+}
+
+function row(capture) {
+  const cells = [
+    String(capture.id),
+    capture.source || "—",
+    capture.status || "—",
+    String(capture.frames),
+    formatCreated(capture.created_at),
+  ];
+  const tr = el("tr", {}, ...cells.map((text) => el("td", { text })));
+  tr.dataset.id = String(capture.id);
+  tr.dataset.frames = String(capture.frames);
+  tr.dataset.status = capture.status || "";
+  tr.title = capture.kind ? `kind ${capture.kind}` : "";
+  return tr;
+}
+
+export async function refreshCaptureList() {
+  const status = byId("capture-list-status");
+  try {
+    const captures = await listCaptures();
+    // ISO timestamps sort as strings; the id breaks ties (it grows with each capture).
+    captures.sort((a, b) => String(b.created_at).localeCompare(String(a.created_at))
+      || Number(b.id) - Number(a.id));
+    byId("capture-list").replaceChildren(...captures.map(row));
+    status.textContent = captures.length === 0 ? "no captures stored yet" : "";
+  } catch (err) {
+    // Shown beside the table, not in #message: a failed refresh must not hide the last action's outcome.
+    status.textContent = `could not load the captures: ${err.message}`;
+  }
+}
