@@ -163,29 +163,35 @@ def _robust_sigma(r: np.ndarray, floor: float) -> float:
     return max(1.4826 * float(np.median(np.abs(r - np.median(r)))), floor)
 
 
-def fit_full_model(*, data: FitData, x0: np.ndarray, free: np.ndarray, rounds: int = 3) -> FitResult:
-    """Fit the joint model; each round re-estimates the group σ's and drops > 4σ outliers."""
+def fit_full_model(*, data: FitData, x0: np.ndarray, free: np.ndarray, rounds: int = 2,
+                   sigmas: tuple[float, float, float] = (0.05, 0.1, 0.05)) -> FitResult:
+    """Fit the joint model; after each round the group σ's are re-estimated and > 4σ outliers dropped."""
     corr_keep = np.ones(len(data.corr_i), dtype=bool)
     line_keep = np.ones(len(data.line_frame), dtype=bool)
-    sig = (0.05, 0.1, 0.05)
-    x = x0.copy()
+    sig, x = sigmas, x0.copy()
     for _ in range(rounds):
-        x, _jac = _solve(x, data, free, sig, corr_keep, line_keep)
+        used_keep = (corr_keep, line_keep)
+        x, jac = _solve(x, data, free, sig, corr_keep, line_keep)
+        used_sig = sig
         corr_keep, line_keep, sig = _reject_outliers(x, data, corr_keep, line_keep)
-    x, jac = _solve(x, data, free, sig, corr_keep, line_keep)
+    corr_keep, line_keep = used_keep
     rc, rl, rs = _residual_groups(x, data, corr_keep, line_keep)
-    sig_stage = float(np.sqrt(np.sum(rs**2) / max(rs.size - 7, 1)))
-    # Refit with the final stage σ so that the weights, and hence the covariance, match the data.
-    sig = (float(np.sqrt(np.mean(rc**2))) if rc.size else sig[0],
-           float(np.sqrt(np.mean(rl**2))) if rl.size else sig[1], max(sig_stage, 1e-4))
-    x, jac = _solve(x, data, free, sig, corr_keep, line_keep)
-    cov_free = np.linalg.pinv(jac.T @ jac)
+    final = (float(np.sqrt(np.mean(rc**2))) if rc.size else used_sig[0],
+             float(np.sqrt(np.mean(rl**2))) if rl.size else used_sig[1],
+             max(float(np.sqrt(np.sum(rs**2) / max(rs.size - 7, 1))), 1e-4))
+    # The Jacobian was weighted with the σ's of the last solve; reweight its rows to the final σ's so that
+    # the covariance matches the scatter the data actually show.
+    scale = np.concatenate([np.full(rc.size, used_sig[0] / final[0]), np.full(rl.size, used_sig[1] / final[1]),
+                            np.full(rs.size, used_sig[2] / final[2])])
+    jw = jac * scale[:, None]
+    cov_free = np.linalg.pinv(jw.T @ jw)
     cov = np.zeros((len(x), len(x)))
     idx = np.flatnonzero(free)
     cov[np.ix_(idx, idx)] = cov_free
-    return FitResult(x=x, cov=cov, free=free, sigma_corr_px=sig[0], sigma_line_um=sig[1], sigma_stage_um=sig[2],
-                     corr_keep=corr_keep, line_keep=line_keep, n_frames=len(data.commands_um),
-                     rms={"corr_px": sig[0], "line_um": sig[1], "stage_um": sig[2]})
+    return FitResult(x=x, cov=cov, free=free, sigma_corr_px=final[0], sigma_line_um=final[1],
+                     sigma_stage_um=final[2], corr_keep=corr_keep, line_keep=line_keep,
+                     n_frames=len(data.commands_um), rms={"corr_px": final[0], "line_um": final[1],
+                                                         "stage_um": final[2]})
 
 
 def _reject_outliers(x, data, corr_keep, line_keep):

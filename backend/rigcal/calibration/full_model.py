@@ -112,7 +112,7 @@ def fit_rig_model(*, data: FitData, J0: np.ndarray) -> FullModel:
         for name in weak:
             x1[IDX[name]] = 0.0
         result = fit_full_model(data=data, x0=x1, free=_free_mask(data=data, n_params=len(x0), fixed=weak),
-                                rounds=1)
+                                rounds=1, sigmas=(result.sigma_corr_px, result.sigma_line_um, result.sigma_stage_um))
     return _assemble(data=data, result=result, zeroed=tuple(sorted(weak)))
 
 

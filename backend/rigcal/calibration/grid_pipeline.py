@@ -5,6 +5,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+import cv2
 import numpy as np
 
 from rigcal.calibration.full_fit import FitData
@@ -51,13 +52,30 @@ def estimate_coarse_map(*, positions_um: np.ndarray, registrations: list[tuple[i
     return sol.T
 
 
+def detect_frame_features(*, image: np.ndarray, max_features: int, downscale: int = 2) -> FrameFeatures:
+    """Detect SIFT once per frame on a downscaled copy (the fit refines to sub-pixel; SIFT only seeds it)."""
+    if downscale == 1:
+        return detect_features(image=image, max_features=max_features)
+    small = cv2.resize(image, None, fx=1.0 / downscale, fy=1.0 / downscale, interpolation=cv2.INTER_AREA)
+    f = detect_features(image=small, max_features=max_features)
+    # pixel centres: full-resolution u = downscale·u_small + (downscale − 1)/2
+    kp = (f.keypoints_px * downscale + (downscale - 1) / 2.0).astype(f.keypoints_px.dtype)
+    return FrameFeatures(kp, f.descriptors, f.sizes_px * downscale, image.shape[1], image.shape[0])
+
+
+def _thin(points: np.ndarray, family: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    # Thousands of points per frame add little beyond a few hundred and dominate the fit's cost.
+    stride = max(1, int(np.ceil(len(points) / max_points)))
+    return points[::stride], family[::stride]
+
+
 def _relative_commands(positions_um: np.ndarray) -> np.ndarray:
     return np.vstack([np.zeros(2), np.diff(positions_um, axis=0)])
 
 
 def calibrate_grid(*, images: list[np.ndarray], positions_um: np.ndarray, nominal_um_per_px: float,
                    ruler_pitch_um: float | None, start_dir: tuple[int, int] = (0, 0),
-                   max_features: int = 3000, progress: Callable[[float, str], None] | None = None) -> GridCalibration:
+                   max_features: int = 2000, max_line_points: int = 400, progress: Callable[[float, str], None] | None = None) -> GridCalibration:
     """Calibrate a capture: `positions_um` (N, 2) are the commanded stage positions of the frames."""
     report = progress or (lambda _p, _m: None)
     positions_um = np.asarray(positions_um, dtype=float)
@@ -67,7 +85,7 @@ def calibrate_grid(*, images: list[np.ndarray], positions_um: np.ndarray, nomina
     norm = [normalise_frame(image=img, flat=flat) for img in images]
     features = []
     for k, img in enumerate(norm):
-        features.append(detect_features(image=img, max_features=max_features))
+        features.append(detect_frame_features(image=img, max_features=max_features))
         report(0.4 * (k + 1) / len(norm), f"features of frame {k + 1}/{len(norm)}")
     t["features"] = time.perf_counter()
     consecutive = [(k, k + 1, register_pair(features_a=features[k], features_b=features[k + 1]))
@@ -86,12 +104,13 @@ def calibrate_grid(*, images: list[np.ndarray], positions_um: np.ndarray, nomina
     if ruler_pitch_um:
         for k, img in enumerate(norm):
             try:
-                lp = extract_line_points(image=img, pitch_px=ruler_pitch_um / nominal_um_per_px)
+                lp = extract_line_points(image=img, pitch_px=ruler_pitch_um / nominal_um_per_px, step_px=6.0)
             except ValueError:
                 continue  # no ruler lines in this frame
-            line_frame.append(np.full(len(lp.family), k))
-            line_pts.append(lp.points_px)
-            line_fam.append(lp.family)
+            pts, fam = _thin(lp.points_px, lp.family, max_line_points)
+            line_frame.append(np.full(len(fam), k))
+            line_pts.append(pts)
+            line_fam.append(fam)
         report(0.8, "ruler lines extracted")
     t["lines"] = time.perf_counter()
     data = _fit_data(width, height, positions_um, start_dir, pairs, line_frame, line_pts, line_fam, ruler_pitch_um)

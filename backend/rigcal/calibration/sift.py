@@ -71,7 +71,11 @@ def _as_gray_u8(image: np.ndarray) -> np.ndarray:
 
 def detect_features(*, image: np.ndarray, max_features: int = 4000, mask: np.ndarray | None = None,
                     downscale: int = 1) -> FrameFeatures:
-    """Detect SIFT keypoints and descriptors once for a frame (downscale > 1 detects on a reduced copy)."""
+    """Detect SIFT keypoints and descriptors once for a frame; downscale > 1 detects on a reduced copy.
+
+    OpenCV's SIFT doubles the image first; on a 2× reduced copy it costs about a quarter and, on ruler
+    frames, registers as accurately (keypoints and sizes are returned in full-frame pixels).
+    """
     if int(max_features) < 1:
         raise ValueError(f"max_features must be ≥ 1, got {max_features}")
     if int(downscale) < 1:

@@ -1,0 +1,55 @@
+"""Calibrations (jobs) and the coefficient sets they store."""
+
+from fastapi import APIRouter, Depends
+from fastapi.responses import PlainTextResponse
+
+from rigcal.api.deps import AppState, get_state
+from rigcal.api.schemas import ErrorRead, JobCreatedRead
+from rigcal.api.schemas_calibration import (CalibrationCreate, ClickToCenterCreate, CoefficientSetRead,
+                                            CompensateCreate, MoveCommandRead, RegistrationRead)
+from rigcal.jobs.compensation import (click_to_center, compensate, read_coefficient_set, read_registrations,
+                                      read_tile_configuration)
+from rigcal.jobs.procedures.calibration import start_calibration
+
+router = APIRouter(tags=["calibration"])
+ERRORS = {404: {"model": ErrorRead}, 409: {"model": ErrorRead}, 422: {"model": ErrorRead}}
+
+
+@router.post("/calibrations", status_code=202, response_model=JobCreatedRead, responses=ERRORS)
+def create_calibration(body: CalibrationCreate, state: AppState = Depends(get_state)) -> dict:
+    """Fit both models on a capture; the job's result holds the stored coefficient_set_id."""
+    return {"job_id": start_calibration(runner=state.runner, sessions=state.sessions, capture_id=body.capture_id)}
+
+
+@router.get("/coefficient-sets/{coefficient_set_id}", response_model=CoefficientSetRead, responses=ERRORS)
+def read_set(coefficient_set_id: int, state: AppState = Depends(get_state)) -> dict:
+    """Both models with uncertainties, and the rig, objective and binning the set belongs to."""
+    return read_coefficient_set(sessions=state.sessions, coefficient_set_id=coefficient_set_id)
+
+
+@router.get("/coefficient-sets/{coefficient_set_id}/registrations", response_model=list[RegistrationRead],
+            responses=ERRORS)
+def read_set_registrations(coefficient_set_id: int, state: AppState = Depends(get_state)) -> list[dict]:
+    """The per-pair results behind the set: SIFT offsets, inliers, the matches kept for the overlay."""
+    return read_registrations(sessions=state.sessions, coefficient_set_id=coefficient_set_id)
+
+
+@router.get("/coefficient-sets/{coefficient_set_id}/tile-configuration", response_class=PlainTextResponse,
+            responses=ERRORS)
+def read_set_tiles(coefficient_set_id: int, state: AppState = Depends(get_state)) -> str:
+    """The frames' fitted positions as a Fiji TileConfiguration.registered.txt."""
+    return read_tile_configuration(sessions=state.sessions, coefficient_set_id=coefficient_set_id)
+
+
+@router.post("/coefficient-sets/{coefficient_set_id}/click-to-center", response_model=MoveCommandRead,
+             responses=ERRORS)
+def create_click_to_center(coefficient_set_id: int, body: ClickToCenterCreate,
+                           state: AppState = Depends(get_state)) -> dict:
+    """The relative stage command that centres the sample point now seen at (u, v)."""
+    return click_to_center(sessions=state.sessions, coefficient_set_id=coefficient_set_id, **body.model_dump())
+
+
+@router.post("/coefficient-sets/{coefficient_set_id}/compensate", response_model=MoveCommandRead, responses=ERRORS)
+def create_compensate(coefficient_set_id: int, body: CompensateCreate, state: AppState = Depends(get_state)) -> dict:
+    """The command that makes the stage truly move by (dx, dy) µm in the lab frame."""
+    return compensate(sessions=state.sessions, coefficient_set_id=coefficient_set_id, **body.model_dump())

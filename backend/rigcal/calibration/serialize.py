@@ -1,0 +1,70 @@
+"""Plain-JSON forms of the fitted models (stored in coefficient sets, read back for compensation)."""
+
+import dataclasses
+
+from rigcal.calibration.full_model import FullModel
+from rigcal.calibration.radial import RadialDistortion
+from rigcal.calibration.stage_model import StageErrors
+
+FULL_SCHEMA = "rigcal.full-model/1"
+
+
+def full_model_to_dict(*, model: FullModel) -> dict:
+    """Return the full model as JSON-able data; units are in the keys."""
+    return {"schema": FULL_SCHEMA, "j_px_per_um": list(model.j_px_per_um),
+            "distortion": dataclasses.asdict(model.distortion), "stage": dataclasses.asdict(model.stage),
+            "repeat_sigma_um": model.repeat_sigma_um, "width_px": model.width_px, "height_px": model.height_px,
+            "ruler_in_view": model.ruler_in_view, "values": model.values, "uncertainties": model.uncertainties,
+            "zeroed": list(model.zeroed), "stats": model.stats}
+
+
+def full_model_from_dict(*, data: dict) -> FullModel:
+    """Rebuild a full model from its JSON form."""
+    if data.get("schema") != FULL_SCHEMA:
+        raise ValueError(f"not a full model of schema {FULL_SCHEMA}: {data.get('schema')!r}")
+    return FullModel(j_px_per_um=tuple(data["j_px_per_um"]), distortion=RadialDistortion(**data["distortion"]),
+                     stage=StageErrors(**data["stage"]), repeat_sigma_um=data["repeat_sigma_um"],
+                     width_px=data["width_px"], height_px=data["height_px"], ruler_in_view=data["ruler_in_view"],
+                     values=data["values"], uncertainties=data["uncertainties"], zeroed=tuple(data["zeroed"]),
+                     stats=data["stats"])
+
+
+PAPER_SCHEMA = "rigcal.paper-model/1"
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _plain(value.tolist())
+    if isinstance(value, float) and value != value:
+        return None
+    return value
+
+
+def _tuples(value):
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def paper_model_to_dict(*, model) -> dict:
+    """Return the paper model as its table (units in the keys) plus the fields that rebuild it."""
+    from rigcal.calibration.paper_model import model_to_dict
+
+    return {"schema": PAPER_SCHEMA, "table": model_to_dict(model), "fields": _plain(dataclasses.asdict(model))}
+
+
+def paper_model_from_dict(*, data: dict):
+    """Rebuild a paper model from its stored form."""
+    from rigcal.calibration.paper_model import PairResult, PaperModel
+
+    if data.get("schema") != PAPER_SCHEMA:
+        raise ValueError(f"not a paper model of schema {PAPER_SCHEMA}: {data.get('schema')!r}")
+    fields = {k: (float("nan") if v is None else _tuples(v)) for k, v in data["fields"].items() if k != "pairs"}
+    for name in ("magnification", "magnification_ratio"):
+        if fields.get(name) != fields.get(name):
+            fields[name] = None
+    pairs = tuple(PairResult(**{k: (float("nan") if v is None else v) for k, v in p.items()})
+                  for p in data["fields"]["pairs"])
+    return PaperModel(**fields, pairs=pairs)

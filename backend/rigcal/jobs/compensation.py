@@ -1,0 +1,114 @@
+"""Compensated moves from a stored coefficient set: click-to-centre and true lab displacements."""
+
+import math
+
+from rigcal.calibration.full_model import full_command_for_click, full_command_for_displacement
+from rigcal.calibration.paper_model import paper_command_for_click, paper_command_for_displacement
+from rigcal.calibration.serialize import full_model_from_dict, paper_model_from_dict
+from rigcal.errors import ConflictError, ValidationError
+from rigcal.storage import captures_repo, coefficients_repo
+
+
+def _sign(value: float, previous: int) -> int:
+    return previous if value == 0 else (1 if value > 0 else -1)
+
+
+def _check_owner(record, *, rig_id: str | None, objective: str | None, binning: int | None) -> None:
+    for name, asked, own in (("rig_id", rig_id, record.rig_id), ("objective", objective, record.objective),
+                             ("binning", binning, record.binning)):
+        if asked is not None and own is not None and asked != own:
+            raise ConflictError(f"coefficient set {record.id} belongs to {name} {own!r}, not {asked!r}", field=name)
+
+
+def _nominal_um_per_px(*, sessions, record) -> float:
+    meta = captures_repo.get_capture(sessions=sessions, capture_id=record.capture_id).meta
+    nominal = meta.get("nominal_um_per_px")
+    if not nominal:
+        raise ValidationError("model 'none' needs the capture's nominal_um_per_px, which it lacks", field="model")
+    return float(nominal)
+
+
+def _paper(record):
+    if "fields" not in record.paper_model:
+        reason = record.paper_model.get("error", "not fitted")
+        raise ValidationError(f"coefficient set {record.id} has no paper model: {reason}", field="model")
+    return paper_model_from_dict(data=record.paper_model)
+
+
+def _finish(dx: float, dy: float, prev_x: int, prev_y: int, model: str) -> dict:
+    if not (math.isfinite(dx) and math.isfinite(dy)):
+        raise ValidationError("the model gives no finite command for this input", field="model")
+    return {"command_dx_um": dx, "command_dy_um": dy, "new_dir_x": _sign(dx, prev_x), "new_dir_y": _sign(dy, prev_y),
+            "model": model}
+
+
+def compensate(*, sessions, coefficient_set_id: int, dx_um: float, dy_um: float, model: str, prev_dir_x: int,
+               prev_dir_y: int, rig_id: str | None = None, objective: str | None = None,
+               binning: int | None = None) -> dict:
+    """Return the command that moves the stage truly by (dx, dy) µm in the lab frame."""
+    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
+    _check_owner(record, rig_id=rig_id, objective=objective, binning=binning)
+    if model == "full":
+        cx, cy, nx, ny = full_command_for_displacement(model=full_model_from_dict(data=record.full_model), dx_um=dx_um,
+                                                       dy_um=dy_um, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
+        return _finish(cx, cy, nx, ny, model) | {"new_dir_x": nx, "new_dir_y": ny}
+    if model == "paper":
+        cx, cy = paper_command_for_displacement(model=_paper(record), dx_um=dx_um, dy_um=dy_um)
+        return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
+    _nominal_um_per_px(sessions=sessions, record=record)
+    return _finish(dx_um, dy_um, prev_dir_x, prev_dir_y, model)
+
+
+def click_to_center(*, sessions, coefficient_set_id: int, u_px: float, v_px: float, model: str, prev_dir_x: int,
+                    prev_dir_y: int, rig_id: str | None = None, objective: str | None = None,
+                    binning: int | None = None) -> dict:
+    """Return the relative command that brings the sample point seen at (u, v) to the image centre."""
+    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
+    _check_owner(record, rig_id=rig_id, objective=objective, binning=binning)
+    full = full_model_from_dict(data=record.full_model)
+    if not (0 <= u_px <= full.width_px - 1 and 0 <= v_px <= full.height_px - 1):
+        raise ValidationError(f"({u_px}, {v_px}) is outside the {full.width_px}×{full.height_px} px image",
+                              field="u_px" if not 0 <= u_px <= full.width_px - 1 else "v_px")
+    if model == "full":
+        cx, cy, nx, ny = full_command_for_click(model=full, u_px=u_px, v_px=v_px, prev_dir_x=prev_dir_x,
+                                                prev_dir_y=prev_dir_y)
+        return _finish(cx, cy, nx, ny, model) | {"new_dir_x": nx, "new_dir_y": ny}
+    if model == "paper":
+        cx, cy = paper_command_for_click(model=_paper(record), u_px=u_px, v_px=v_px, width_px=full.width_px,
+                                         height_px=full.height_px)
+        return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
+    nominal = _nominal_um_per_px(sessions=sessions, record=record)
+    centre_u, centre_v = (full.width_px - 1) / 2.0, (full.height_px - 1) / 2.0
+    # An uncalibrated rig: the sample must move by the pixel offset times the nominal scale.
+    return _finish((centre_u - u_px) * nominal, (centre_v - v_px) * nominal, prev_dir_x, prev_dir_y, model)
+
+
+def read_coefficient_set(*, sessions, coefficient_set_id: int) -> dict:
+    """Return a coefficient set: both models with uncertainties, and what it belongs to."""
+    r = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
+    full = {k: v for k, v in r.full_model.items() if k != "stats"}
+    full["stats"] = {k: v for k, v in r.full_model.get("stats", {}).items() if k != "frame_positions_um"}
+    return {"id": r.id, "capture_id": r.capture_id, "job_id": r.job_id, "rig_id": r.rig_id, "objective": r.objective,
+            "binning": r.binning, "software_version": r.software_version, "created_at": r.created_at,
+            "full_model": full, "paper_model": r.paper_model.get("table", r.paper_model)}
+
+
+def read_registrations(*, sessions, coefficient_set_id: int) -> list[dict]:
+    """Return the per-pair registration results behind a coefficient set."""
+    return coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id).registrations
+
+
+def read_tile_configuration(*, sessions, coefficient_set_id: int) -> str:
+    """Return the frames' fitted positions as a Fiji TileConfiguration.registered.txt (px, first at 0)."""
+    import numpy as np
+
+    r = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
+    capture = captures_repo.get_capture(sessions=sessions, capture_id=r.capture_id)
+    full = full_model_from_dict(data=r.full_model)
+    positions = np.array(r.full_model["stats"]["frame_positions_um"])
+    # Fiji places tile k at -(content shift): a sample point moves by J·ΔP in the image.
+    offsets = -(positions - positions[0]) @ full.J.T
+    lines = ["# Define the number of dimensions we are working on", "dim = 2", "",
+             "# Define the image coordinates (in pixels), fitted by RigCal's full model"]
+    lines += [f"{f.file_name}; ; ({o[0]:.3f}, {o[1]:.3f})" for f, o in zip(capture.frames, offsets)]
+    return "\n".join(lines) + "\n"

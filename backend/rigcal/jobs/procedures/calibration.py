@@ -1,0 +1,123 @@
+"""The calibration job: fit both models on a stored capture and store a coefficient set."""
+
+import numpy as np
+
+from rigcal import __version__
+from rigcal.calibration.grid_pipeline import calibrate_grid
+from rigcal.calibration.paper_model import fit_paper_model
+from rigcal.calibration.serialize import full_model_to_dict, paper_model_to_dict
+from rigcal.errors import ValidationError
+from rigcal.jobs.procedure import JobContext, Procedure
+from rigcal.storage import captures_repo, coefficients_repo
+
+OVERLAY_POINTS = 200  # inlier matches kept per pair for the stitching overlay
+
+
+def _start_dir(meta: dict) -> tuple[int, int]:
+    start = meta.get("start_dir") or {}
+    if isinstance(start, dict):
+        return int(start.get("x", 0) or 0), int(start.get("y", 0) or 0)
+    return 0, 0
+
+
+def registrations_to_list(*, calibration) -> list[dict]:
+    """Return the per-pair results (SIFT offset, inliers, matches kept for the overlay, tracks)."""
+    out = []
+    for p in calibration.pairs:
+        r = p.registration
+        keep = slice(0, OVERLAY_POINTS)
+        out.append({"i": p.i, "j": p.j, "dx_px": r.dx_px, "dy_px": r.dy_px, "n_matches": r.n_matches,
+                    "n_inliers": r.n_inliers, "theta_deg": float(np.degrees(np.arctan2(r.dy_px, r.dx_px))),
+                    "points_i_px": r.points_a_px[keep].round(3).tolist(),
+                    "points_j_px": r.points_b_px[keep].round(3).tolist(), "n_tracks": int(len(p.tracks_i_px))})
+    return out
+
+
+class CalibrationProcedure(Procedure):
+    """Step 0 loads the frames, step 1 fits the full model, step 2 the paper model, step 3 stores."""
+
+    kind = "calibration"
+
+    def __init__(self, *, capture_id: int) -> None:
+        self.capture_id = capture_id
+        self.coefficient_set_id: int | None = None
+
+    def check(self, rig) -> None:
+        """The capture must exist, have frames and a nominal µm per pixel."""
+        self._capture = capture = captures_repo.get_capture(sessions=self._sessions, capture_id=self.capture_id)
+        if len(capture.frames) < 2:
+            raise ValidationError(f"capture {self.capture_id} has {len(capture.frames)} frame(s); need ≥ 2",
+                                  field="capture_id")
+        if not capture.meta.get("nominal_um_per_px"):
+            raise ValidationError(f"capture {self.capture_id} has no nominal_um_per_px", field="nominal_um_per_px")
+
+    def bind(self, *, sessions) -> "CalibrationProcedure":
+        """Give the procedure the storage it needs for its check."""
+        self._sessions = sessions
+        return self
+
+    def setup(self, ctx: JobContext) -> int:
+        return 4
+
+    def step(self, ctx: JobContext, index: int) -> str:
+        return [self._load, self._fit_full, self._fit_paper, self._store][index](ctx)
+
+    def _load(self, ctx: JobContext) -> str:
+        frames = self._capture.frames
+        self._images = [ctx.frames.get_image(sha256=f.sha256) for f in frames]
+        self._positions = np.array([[f.x_um, f.y_um] for f in frames], dtype=float)
+        self._meta = self._capture.meta
+        return f"loaded {len(frames)} frames"
+
+    def _fit_full(self, ctx: JobContext) -> str:
+        def progress(fraction: float, message: str) -> None:
+            ctx.check_cancel()
+            ctx.report(0.25 + 0.5 * fraction, message)
+
+        try:
+            self._cal = calibrate_grid(images=self._images, positions_um=self._positions,
+                                       nominal_um_per_px=float(self._meta["nominal_um_per_px"]),
+                                       ruler_pitch_um=self._meta.get("ruler_pitch_um"),
+                                       start_dir=_start_dir(self._meta), progress=progress)
+        except ValueError as exc:
+            raise ValidationError(f"capture {self.capture_id} cannot be calibrated: {exc}",
+                                  field="capture_id") from None
+        return "full model fitted"
+
+    def _fit_paper(self, ctx: JobContext) -> str:
+        self._paper = None
+        self._paper_error = None
+        if not self._meta.get("ruler_pitch_um"):
+            self._paper_error = "the paper model needs a ruler (ruler_pitch_um)"
+            return "paper model skipped: no ruler"
+        try:
+            self._paper = fit_paper_model(
+                images=self._images, positions_um=self._positions,
+                nominal_um_per_px=float(self._meta["nominal_um_per_px"]),
+                ruler_pitch_um=float(self._meta["ruler_pitch_um"]), features=list(self._cal.features),
+                camera_pixel_um=self._meta.get("camera_pixel_um"),
+                objective_magnification=self._meta.get("objective_magnification"))
+        except ValueError as exc:
+            self._paper_error = str(exc)
+            return f"paper model failed: {exc}"
+        return "paper model fitted"
+
+    def _store(self, ctx: JobContext) -> str:
+        paper = paper_model_to_dict(model=self._paper) if self._paper is not None else {"error": self._paper_error}
+        full = full_model_to_dict(model=self._cal.full) | {"timings_s": self._cal.timings_s}
+        record = coefficients_repo.create_coefficient_set(
+            sessions=ctx.sessions, capture_id=self.capture_id, job_id=ctx.job_id, rig_id=self._capture.rig_id,
+            objective=self._meta.get("objective"), binning=int(self._meta.get("binning") or 1),
+            paper_model=paper, full_model=full, registrations=registrations_to_list(calibration=self._cal),
+            software_version=__version__)
+        self.coefficient_set_id = record.id
+        return f"stored coefficient set {record.id}"
+
+    def result(self, ctx: JobContext) -> dict:
+        return {"coefficient_set_id": self.coefficient_set_id, "capture_id": self.capture_id}
+
+
+def start_calibration(*, runner, sessions, capture_id: int) -> str:
+    """Check the capture and start the calibration job; return its id."""
+    procedure = CalibrationProcedure(capture_id=capture_id).bind(sessions=sessions)
+    return runner.submit(procedure=procedure, plan={"capture_id": capture_id}).id

@@ -1,0 +1,100 @@
+"""Calibration end to end through HTTP: capture on the virtual rig, calibrate, read the set, compensate."""
+
+import httpx
+import numpy as np
+import pytest
+
+from rigcal.config import Settings
+from tests.conftest import LiveServer, wait_for_job
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    """One server with one paper-plan capture and its coefficient set (shared: it takes ~30 s)."""
+    live = LiveServer(Settings(data_dir=tmp_path_factory.mktemp("cal") / "data")).start()
+    with httpx.Client(base_url=live.url, timeout=120) as client:
+        job = wait_for_job(client, client.post("/api/v1/rigs/virtual/capture-sequences",
+                                               json={"plan": "paper"}).json()["job_id"])
+        capture_id = job["result"]["capture_id"]
+        resp = client.post("/api/v1/calibrations", json={"capture_id": capture_id})
+        assert resp.status_code == 202
+        cal_job = wait_for_job(client, resp.json()["job_id"], timeout_s=300)
+        yield live, client, capture_id, cal_job
+    live.stop()
+
+
+def test_calibration_job_stores_a_coefficient_set_with_both_models(calibrated):
+    _, client, capture_id, job = calibrated
+    assert job["state"] == "succeeded", job
+    body = client.get(f"/api/v1/coefficient-sets/{job['result']['coefficient_set_id']}").json()
+    assert body["capture_id"] == capture_id and body["rig_id"] == "virtual"
+    full = body["full_model"]
+    assert full["values"]["theta_deg"] == pytest.approx(-5.578, abs=0.005), "typical preset θ"
+    assert full["uncertainties"]["theta_deg"] > 0
+    assert "theta_deg" in body["paper_model"]
+
+
+def test_registrations_and_tile_configuration(calibrated):
+    _, client, _, job = calibrated
+    set_id = job["result"]["coefficient_set_id"]
+    pairs = client.get(f"/api/v1/coefficient-sets/{set_id}/registrations").json()
+    assert len(pairs) >= 40 and all(p["n_inliers"] > 0 for p in pairs)
+    assert len(pairs[0]["points_i_px"]) == len(pairs[0]["points_j_px"]) > 0
+    text = client.get(f"/api/v1/coefficient-sets/{set_id}/tile-configuration").text
+    lines = [l for l in text.splitlines() if l.endswith(")")]
+    assert len(lines) == 41 and lines[0].endswith("(0.000, 0.000)")
+
+
+def test_click_to_center_with_each_model(calibrated):
+    _, client, _, job = calibrated
+    set_id = job["result"]["coefficient_set_id"]
+    out = {}
+    for model in ("none", "paper", "full"):
+        resp = client.post(f"/api/v1/coefficient-sets/{set_id}/click-to-center",
+                           json={"u_px": 899.5, "v_px": 449.5, "model": model, "prev_dir_x": 1, "prev_dir_y": 1})
+        assert resp.status_code == 200, resp.text
+        out[model] = resp.json()
+    assert out["none"]["command_dx_um"] == pytest.approx(-150.0) and out["none"]["command_dy_um"] == 0.0
+    # θ = −5.6°: a point right of centre is also ~15 µm off in y in the lab
+    assert abs(out["full"]["command_dy_um"]) > 10 and out["full"]["new_dir_x"] == -1
+
+
+def test_compensate_lands_on_the_target_on_the_virtual_rig(calibrated):
+    live, client, _, job = calibrated
+    set_id = job["result"]["coefficient_set_id"]
+    stage = live.state.rigs.get("virtual").stage
+    rng = np.random.default_rng(5)
+    errors = []
+    for _ in range(20):
+        dx, dy = rng.uniform(-300, 300, 2)
+        dirs = stage.true_dirs()
+        cmd = client.post(f"/api/v1/coefficient-sets/{set_id}/compensate",
+                          json={"dx_um": dx, "dy_um": dy, "model": "full", "prev_dir_x": dirs[0],
+                                "prev_dir_y": dirs[1]}).json()
+        before = stage.true_lab_um().copy()
+        client.post("/api/v1/rigs/virtual/stage/move",
+                    json={"x_um": cmd["command_dx_um"], "y_um": cmd["command_dy_um"], "relative": True})
+        errors.append(np.linalg.norm(stage.true_lab_um() - before - [dx, dy]))
+    # the rig's own repeatability (σ = 0.04 µm per move, twice: before and after) sets the floor
+    assert np.median(errors) < 0.12, f"median true error {np.median(errors):.3f} µm"
+
+
+def test_coefficient_set_of_another_rig_is_409(calibrated):
+    _, client, _, job = calibrated
+    set_id = job["result"]["coefficient_set_id"]
+    resp = client.post(f"/api/v1/coefficient-sets/{set_id}/compensate",
+                       json={"dx_um": 1, "dy_um": 1, "rig_id": "virtual-xyz"})
+    assert resp.status_code == 409 and resp.json()["error"]["field"] == "rig_id"
+
+
+def test_bad_calibration_requests(calibrated):
+    _, client, _, job = calibrated
+    assert client.post("/api/v1/calibrations", json={"capture_id": 9999}).status_code == 404
+    assert client.post("/api/v1/calibrations", json={}).json()["error"]["field"] == "capture_id"
+    set_id = job["result"]["coefficient_set_id"]
+    resp = client.post(f"/api/v1/coefficient-sets/{set_id}/click-to-center", json={"u_px": 5000, "v_px": 1})
+    assert resp.status_code == 422 and resp.json()["error"]["field"] == "u_px"
+    resp = client.post(f"/api/v1/coefficient-sets/{set_id}/click-to-center",
+                       json={"u_px": 5, "v_px": 1, "model": "magic"})
+    assert resp.status_code == 422 and resp.json()["error"]["field"] == "model"
+    assert client.get("/api/v1/coefficient-sets/9999").status_code == 404
