@@ -1,10 +1,12 @@
-// Entry point: header (name, version, health), the rig selector, the tab bar, the Rig and Capture views.
+// Entry point: header (name, version, health), the rig selector, the tab bar, and the Rig, Capture and
+// Calibration views.
 
 import { getHealth, listRigs } from "./api/client.js";
 import { byId, el } from "./lib/dom.js";
 import { showError } from "./lib/message.js";
 import { startPoller } from "./lib/poller.js";
 import { bindTabs } from "./lib/tabs.js";
+import { initCalibrationView, setCalibrationTabActive } from "./views/calibrationView.js";
 import { initCaptureView, setCaptureTabActive } from "./views/captureView.js";
 import { initRigView, selectRig, setRigTabActive } from "./views/rigView.js";
 
@@ -50,9 +52,11 @@ async function main() {
   initRigView();
   // The rig chosen on the Rig tab is the one a capture runs on.
   initCaptureView({ getRigId: () => byId("rig-select").value || null });
+  initCalibrationView();
   bindTabs((name) => {
     setRigTabActive(name === "rig");
     setCaptureTabActive(name === "capture");
+    setCalibrationTabActive(name === "calibration");
   });
   try {
     const rigs = await listRigs();

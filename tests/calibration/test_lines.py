@@ -40,8 +40,9 @@ def test_noise_free_points_lie_on_the_true_centre_lines(theta_deg):
     assert len(err) > 7000, f"θ={theta_deg}°: only {len(err)} points (step 2 px over ~22 lines)"
 
 
-def test_every_visible_line_is_found_and_numbered_consecutively():
-    optics = get_preset("typical").optics
+@pytest.mark.parametrize("theta_deg", [-10.0, -5.578, 10.0])
+def test_every_visible_line_is_found_and_numbered_consecutively(theta_deg):
+    optics = replace(get_preset("typical").optics, theta_deg=theta_deg)
     stage = np.array([13.7, -21.3])
     lp = extract_line_points(image=_render(optics, stage, noisy=False), pitch_px=100.0)
     s = unproject_px_to_sample(uv_px=lp.points_px, stage_lab_um=stage, optics=optics)

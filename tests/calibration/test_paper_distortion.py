@@ -8,13 +8,13 @@ from scipy.optimize import least_squares
 
 from rigcal.calibration.lines import extract_line_points
 from rigcal.calibration.paper_distortion import (PaperDistortion, distort_points, fit_paper_distortion,
-                                                 half_diagonal_px, undistort_points)
+                                                 compute_half_diagonal_px, undistort_points)
 from rigcal.devices.simulated.optics import principal_point_px, render_frame, undistort_px
 from rigcal.devices.simulated.ruler import RulerPattern
 from rigcal.devices.simulated.truth import get_preset
 
 RULER = RulerPattern(seed=1)
-HD = half_diagonal_px(width_px=1200, height_px=900)
+HD = compute_half_diagonal_px(width_px=1200, height_px=900)
 
 
 def _lines(optics, n_frames: int, noisy: bool = True):

@@ -5,8 +5,10 @@ Residuals (each divided by its group's standard deviation, re-estimated from the
 - correspondences in the overlap of frames i, j: U(u_j) − U(u_i) − J·(P_j − P_i)   [px]
 - ruler line points of frame i: the ruler coordinate across the line, wrapped to ±pitch/2, of
   g = R(−φ)·(J⁻¹(U(u) − c) − P_i − o)   [µm]
-- stage: P_i − M_i(stage errors, commands)   [µm]; its RMS is the repeatability σ.
-U is the radial correction (radial.py), c the image centre, P_0 ≡ 0 fixes the gauge.
+- stage, for every frame including the first: P_i − M_i(stage errors, commands) − m   [µm]; its RMS is the
+  repeatability σ. P_0 ≡ 0 fixes the gauge; the free offset m carries the first frame's own positioning
+  noise, which would otherwise leak into every other frame's residual as a common bias.
+U is the radial correction (radial.py), c the image centre.
 """
 
 from dataclasses import dataclass, field
@@ -20,7 +22,7 @@ from rigcal.calibration.stage_model import StageErrors, predict_positions
 
 GLOBAL_NAMES = ("j11", "j12", "j21", "j22", "k1", "k2", "pp_u_px", "pp_v_px", "scale_xp", "scale_xm",
                 "scale_yp", "scale_ym", "backlash_x_um", "backlash_y_um", "squareness_rad", "ruler_phi_rad",
-                "ruler_ox_um", "ruler_oy_um")
+                "ruler_ox_um", "ruler_oy_um", "stage_offset_x_um", "stage_offset_y_um")
 NG = len(GLOBAL_NAMES)
 IDX = {name: k for k, name in enumerate(GLOBAL_NAMES)}
 
@@ -99,7 +101,7 @@ def _residual_groups(x: np.ndarray, data: FitData, corr_keep: np.ndarray, line_k
         across = np.where(data.line_family[line_keep] == 0, gx, gy)
         r_line = _wrap(across, data.ruler_pitch_um)
     model = predict_positions(commands_um=data.commands_um, errors=_stage(g), start_dir=data.start_dir)
-    r_stage = (positions[1:] - model[1:]).ravel()
+    r_stage = (positions - model - g[18:20]).ravel()
     return r_corr, r_line, r_stage
 
 
@@ -130,13 +132,51 @@ def _sparsity(data: FitData, corr_keep: np.ndarray, line_keep: np.ndarray, free:
     add(line_rows, np.r_[0:8, 15:18])
     add_frames(line_rows, lf)
     base += n_lines
-    stage_rows = base + np.arange(2 * (n - 1))
-    add(stage_rows, np.arange(8, 15))
-    rows.append(stage_rows)
+    stage_rows = base + np.arange(2 * n)
+    add(stage_rows, np.r_[8:15, 18:20])
+    rows.append(stage_rows[2:])
     cols.append(NG + np.arange(2 * (n - 1)))
     r, c = np.concatenate(rows), np.concatenate(cols)
-    S = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(base + 2 * (n - 1), NG + 2 * (n - 1)))
+    S = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(base + 2 * n, NG + 2 * (n - 1)))
     return S.tocsc()[:, np.flatnonzero(free)]
+
+
+# Finite-difference steps per global parameter (J, k1, k2, pp, scales, backlash, γ, φ, o); 1e-4 µm for P.
+_STEPS = np.array([1e-7] * 4 + [1e-7, 1e-7, 1e-4, 1e-4] + [1e-8] * 4 + [1e-4, 1e-4, 1e-8, 1e-8, 1e-4, 1e-4]
+                  + [1e-4, 1e-4])
+
+
+def _column_groups(S) -> list[np.ndarray]:
+    """Greedy colouring: columns that share no residual row can be perturbed together."""
+    S = S.tocsc()
+    groups: list[tuple[list[int], np.ndarray]] = []
+    for col in range(S.shape[1]):
+        rows = S.indices[S.indptr[col]:S.indptr[col + 1]]
+        for members, used in groups:
+            if not used[rows].any():
+                members.append(col)
+                used[rows] = True
+                break
+        else:
+            used = np.zeros(S.shape[0], dtype=bool)
+            used[rows] = True
+            groups.append(([col], used))
+    return [np.array(m) for m, _ in groups]
+
+
+def _fd_jacobian(fun, xf: np.ndarray, steps: np.ndarray, S, groups: list[np.ndarray]) -> np.ndarray:
+    """Dense Jacobian by forward differences over column groups (exact trust-region steps need it dense)."""
+    f0 = fun(xf)
+    jac = np.zeros((len(f0), len(xf)))
+    S = S.tocsc()
+    for cols in groups:
+        xp = xf.copy()
+        xp[cols] += steps[cols]
+        df = fun(xp) - f0
+        for col in cols:
+            rows = S.indices[S.indptr[col]:S.indptr[col + 1]]
+            jac[rows, col] = df[rows] / steps[col]
+    return jac
 
 
 def _solve(x0: np.ndarray, data: FitData, free: np.ndarray, sig: tuple[float, float, float],
@@ -149,12 +189,14 @@ def _solve(x0: np.ndarray, data: FitData, free: np.ndarray, sig: tuple[float, fl
 
     n_lines = int(line_keep.sum()) if data.ruler_pitch_um else 0
     sparsity = _sparsity(data, corr_keep, line_keep, free, n_lines)
-    res = least_squares(fun, x0[free], jac_sparsity=sparsity, method="trf", x_scale="jac",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-10, max_nfev=200)
+    groups = _column_groups(sparsity)
+    steps = np.concatenate([_STEPS, np.full(len(x0) - NG, 1e-4)])[free]
+    res = least_squares(fun, x0[free], jac=lambda xf: _fd_jacobian(fun, xf, steps, sparsity, groups),
+                        method="trf", tr_solver="exact", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                        max_nfev=100)
     x = x0.copy()
     x[free] = res.x
-    jac = res.jac.toarray() if hasattr(res.jac, "toarray") else res.jac
-    return x, jac
+    return x, res.jac
 
 
 def _robust_sigma(r: np.ndarray, floor: float) -> float:
@@ -178,7 +220,7 @@ def fit_full_model(*, data: FitData, x0: np.ndarray, free: np.ndarray, rounds: i
     rc, rl, rs = _residual_groups(x, data, corr_keep, line_keep)
     final = (float(np.sqrt(np.mean(rc**2))) if rc.size else used_sig[0],
              float(np.sqrt(np.mean(rl**2))) if rl.size else used_sig[1],
-             max(float(np.sqrt(np.sum(rs**2) / max(rs.size - 7, 1))), 1e-4))
+             max(float(np.sqrt(np.sum(rs**2) / max(rs.size - 9, 1))), 1e-4))
     # The Jacobian was weighted with the σ's of the last solve; reweight its rows to the final σ's so that
     # the covariance matches the scatter the data actually show.
     scale = np.concatenate([np.full(rc.size, used_sig[0] / final[0]), np.full(rl.size, used_sig[1] / final[1]),

@@ -143,7 +143,7 @@ def _assemble(*, data: FitData, result, zeroed: tuple[str, ...]) -> FullModel:
     uncert["squareness_deg"] = math.degrees(uncert["squareness_rad"])
     values["repeat_sigma_um"] = result.sigma_stage_um
     n = len(data.commands_um)
-    uncert["repeat_sigma_um"] = result.sigma_stage_um / math.sqrt(max(2 * (2 * (n - 1) - 7), 1))
+    uncert["repeat_sigma_um"] = result.sigma_stage_um / math.sqrt(max(2 * (2 * n - 9), 1))
     dist = RadialDistortion(k1=values["k1"], k2=values["k2"], pp_u_px=values["pp_u_px"], pp_v_px=values["pp_v_px"],
                             r_norm_px=float(np.hypot(data.width_px, data.height_px) / 2.0))
     stage = StageErrors(*(values[n_] for n_ in GLOBAL_NAMES[8:15]))

@@ -11,6 +11,9 @@ H = A [r₁ r₂ t]: fx, fy are the row norms of the affine block (px per ruler 
 optical axis nearest to diag(1/fx, 1/fy)·block, t = diag(1/fx, 1/fy)·(h₁₃ − u0, h₂₃ − v0) in µm. Eq. 5:
 M = (fx·L_u + fy·L_v)/2 with L the camera pixel (µm); M′ = M / objective magnification (eq. 6); eq. 16:
 δx, δy are the first two rows of R·t̂, where Table 1's own numbers show t̂ = t (no L_u factor).
+
+The ruler frame of fit_ruler_homography: X along increasing grid_index of family 0 (the lines along v), Y
+along family 1's, origin at the crossing nearest the image centre, so family 0 line g is X = (g − g₀)·pitch.
 """
 
 from dataclasses import dataclass
@@ -121,11 +124,7 @@ def _tls_lines(pts: np.ndarray, inv: np.ndarray, n: int) -> np.ndarray:
 
 def fit_ruler_homography(*, points_px, family, line_index, grid_index, pitch_um: float, width_px: int,
                          height_px: int) -> RulerHomography:
-    """Return H from a ruler's undistorted line points: the lines and their crossings (eq. 10, corrected).
-
-    The ruler frame: X along increasing grid_index of family 0 (lines along v), Y along family 1's,
-    origin at the crossing nearest the image centre; family 0 line g is X = (g − g₀)·pitch.
-    """
+    """Return H (ruler µm → ideal px) from a ruler's undistorted line points: its lines and their crossings."""
     pts = np.asarray(points_px, np.float64)
     fam, idx, grid = (np.asarray(a) for a in (family, line_index, grid_index))
     if pts.ndim != 2 or pts.shape[1] != 2 or not (fam.shape == idx.shape == grid.shape == (len(pts),)):

@@ -269,12 +269,11 @@ def extract_line_points(*, image: np.ndarray, pitch_px: float, line_width_px: fl
         samples = _refine_family(view, coarse[f][0], coarse[1 - f][0], int(round(step_px)), core, reach,
                                  cores[1 - f])
         kept, offsets = [], []
-        for along, across in samples:
+        for (along, across), coef in zip(samples, coarse[f][0]):
             mask = _check_curve(along, across, view.shape[0])
             if mask.sum() >= _MIN_POINTS:
                 kept.append((along[mask], across[mask]))
-                mid = np.argmin(np.abs(along[mask] - (view.shape[0] - 1) / 2.0))
-                offsets.append(across[mask][mid])
+                offsets.append(coef[-1])  # the line's position at the middle row (extrapolated if cut off)
         order = np.argsort(offsets)
         numbers = _grid_numbers(np.asarray(offsets)[order])
         for rank, li in enumerate(order):

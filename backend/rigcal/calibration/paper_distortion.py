@@ -47,7 +47,7 @@ class PaperDistortion:
     message: str
 
 
-def half_diagonal_px(*, width_px: int, height_px: int) -> float:
+def compute_half_diagonal_px(*, width_px: int, height_px: int) -> float:
     """Return hypot(W, H) / 2, the radius that normalises k1_half_diagonal."""
     return float(np.hypot(width_px, height_px) / 2.0)
 
@@ -130,7 +130,7 @@ def fit_paper_distortion(*, points_px, line_ids, width_px: int, height_px: int,
     n_free = 3 if fit_principal_point else 1
     if n < 2 or len(pts) < 2 * n + n_free + 1:
         raise ValueError(f"eq. 9 needs at least 2 lines of ≥ {_MIN_POINTS_PER_LINE} points each; got {n} lines")
-    hd = half_diagonal_px(width_px=width_px, height_px=height_px)
+    hd = compute_half_diagonal_px(width_px=width_px, height_px=height_px)
     centre = np.array([(width_px - 1) / 2.0, (height_px - 1) / 2.0])
 
     def unpack(p):  # p = (k·hd², u0 − cx, v0 − cy): every parameter of order one

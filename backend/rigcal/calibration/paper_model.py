@@ -199,7 +199,10 @@ def fit_paper_model(*, images, positions_um, nominal_um_per_px: float, ruler_pit
         registrations = [_register(und[i], und[i + 1], (pos[i + 1] - pos[i]) / nominal_um_per_px, pitch_px)
                          for i in range(n - 1)]
         shifts = [(r.dx_px, r.dy_px) for r in registrations]
-    else:
+    else:  # a missing registration (None) counts as a failed one
+        missing = PairRegistration(float("nan"), float("nan"), 0, 0, np.zeros((0, 2)), np.zeros((0, 2)), False,
+                                   "no registration given")
+        registrations = [missing if r is None else r for r in registrations]
         shifts = [_undistorted_shift(r, dist) for r in registrations]
     raw = []
     for i, (reg, (dx, dy)) in enumerate(zip(registrations, shifts)):
@@ -208,7 +211,7 @@ def fit_paper_model(*, images, positions_um, nominal_um_per_px: float, ruler_pit
                "y" if abs(c[0]) <= _AXIAL_TOL * max(1.0, abs(c[1])) and c[1] != 0 else ""
         step = c[0] if axis == "x" else c[1] if axis == "y" else 0.0
         raw.append((i, axis, int(np.sign(step)), float(step), dx, dy, reg))
-    good = [r for r in raw if r[6].ok and r[1]]
+    good = [r for r in raw if r[6].ok and r[1] and (r[4] if r[1] == "x" else r[5]) != 0]
     th_x = [compute_theta_deg(dx_px=r[4], dy_px=r[5]) for r in good if r[1] == "x"]
     th_y = [float(np.degrees(np.arctan(-r[4] / r[5]))) for r in good if r[1] == "y"]
     if not th_x and not th_y:
@@ -223,7 +226,7 @@ def fit_paper_model(*, images, positions_um, nominal_um_per_px: float, ruler_pit
     e_dir = {"x": rot[:, 0], "y": rot[:, 1] * (-1.0 if flip else 1.0)}
     pairs = []
     for i, axis, sgn, step, dx, dy, reg in raw:
-        ok = reg.ok and bool(axis)
+        ok = reg.ok and bool(axis) and (dx if axis == "x" else dy) != 0
         th = nan = float("nan")
         meas = theo = delta = nan
         if ok:

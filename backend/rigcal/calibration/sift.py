@@ -1,7 +1,9 @@
 """SIFT features detected once per frame, and pure-translation registration of frame pairs (paper 000 §4.1B).
 
 A registration is the displacement of the content from frame a to frame b (u_b − u_a, v_b − v_a) in
-pixels, found by RANSAC over one-match translation hypotheses. A prior shift with a gate restricts the
+pixels, found by RANSAC over one-match translation hypotheses. OpenCV's SIFT doubles the image first, so
+detecting on a 2× reduced copy (downscale=2) costs about a quarter and registers ruler frames as accurately;
+keypoints and sizes always come back in full-frame pixels. A prior shift with a gate restricts the
 candidate matches to those that agree with it, which stops the ruler's periodic grid from aliasing; without
 a prior the ruler's non-periodic marks carry the match.
 """
@@ -71,11 +73,7 @@ def _as_gray_u8(image: np.ndarray) -> np.ndarray:
 
 def detect_features(*, image: np.ndarray, max_features: int = 4000, mask: np.ndarray | None = None,
                     downscale: int = 1) -> FrameFeatures:
-    """Detect SIFT keypoints and descriptors once for a frame; downscale > 1 detects on a reduced copy.
-
-    OpenCV's SIFT doubles the image first; on a 2× reduced copy it costs about a quarter and, on ruler
-    frames, registers as accurately (keypoints and sizes are returned in full-frame pixels).
-    """
+    """Detect SIFT keypoints and descriptors once for a frame (downscale > 1: on a reduced copy, full-frame px out)."""
     if int(max_features) < 1:
         raise ValueError(f"max_features must be ≥ 1, got {max_features}")
     if int(downscale) < 1:

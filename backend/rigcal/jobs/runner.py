@@ -26,6 +26,7 @@ class JobRunner:
         self._rig_holders: dict[str, str] = {}
         self._cancel: dict[str, threading.Event] = {}
         self._threads: dict[str, threading.Thread] = {}
+        self._progress: dict[str, float] = {}
 
     def recover_interrupted(self) -> list[str]:
         """Mark jobs a previous server left running as interrupted (their frames stay stored)."""
@@ -97,8 +98,11 @@ class JobRunner:
             thread.join(timeout_s)
 
     def _report(self, job_id: str, progress: float, message: str) -> None:
-        jobs_repo.update_job(sessions=self._sessions, job_id=job_id,
-                             progress=min(max(progress, 0.0), 1.0), message=message)
+        # Progress never goes backwards, whichever of the procedure and the step loop reports last.
+        with self._lock:
+            value = max(min(max(progress, 0.0), 1.0), self._progress.get(job_id, 0.0))
+            self._progress[job_id] = value
+        jobs_repo.update_job(sessions=self._sessions, job_id=job_id, progress=value, message=message)
 
     def _transition(self, job_id: str, target: JobState, **values) -> None:
         current = JobState(jobs_repo.get_job(sessions=self._sessions, job_id=job_id).state)
@@ -147,4 +151,5 @@ class JobRunner:
             if rig_id and self._rig_holders.get(rig_id) == job_id:
                 del self._rig_holders[rig_id]
             self._cancel.pop(job_id, None)
+            self._progress.pop(job_id, None)
         self._transition(job_id, state, **values)

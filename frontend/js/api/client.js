@@ -88,3 +88,18 @@ export function uploadCapture(file, nominalUmPerPx) {
 
 export const captureFrameUrl = (captureId, index) =>
   `${BASE}/captures/${encodeURIComponent(captureId)}/frames/${index}.png`;
+
+// Calibration (DESIGN.md "Public REST surface"): {capture_id} → {job_id} (202); the job's result holds
+// the stored set's coefficient_set_id.
+export const startCalibration = (captureId) =>
+  request("POST", "/calibrations", { capture_id: captureId });
+
+const setPath = (setId) => `/coefficient-sets/${encodeURIComponent(setId)}`;
+export const getCoefficientSet = (setId) => request("GET", setPath(setId));
+export const getRegistrations = (setId) => request("GET", `${setPath(setId)}/registrations`);
+export const tileConfigurationUrl = (setId) => `${BASE}${setPath(setId)}/tile-configuration`;
+
+// `body` holds u_px, v_px, model, prev_dir_x, prev_dir_y → {command_dx_um, command_dy_um, new_dir_x,
+// new_dir_y}.
+export const clickToCenter = (setId, body) =>
+  request("POST", `${setPath(setId)}/click-to-center`, body);

@@ -3,15 +3,7 @@
 
 import { listCaptures } from "../api/client.js";
 import { byId, el } from "../lib/dom.js";
-
-// Shown in UTC, to the second. The server stores UTC but (with SQLite) sends the time without its
-// zone; read as local time it would shift by the PC's offset, so a stamp without one is taken as UTC.
-function formatCreated(stamp) {
-  if (!stamp) return "—";
-  const text = String(stamp);
-  const date = new Date(/(Z|[+-]\d\d:?\d\d)$/.test(text) ? text : `${text}Z`);
-  return Number.isNaN(date.getTime()) ? text : date.toISOString().slice(0, 19).replace("T", " ");
-}
+import { formatCreated } from "../lib/format.js";
 
 function row(capture) {
   const cells = [

@@ -20,14 +20,23 @@ def _start_dir(meta: dict) -> tuple[int, int]:
     return 0, 0
 
 
-def registrations_to_list(*, calibration) -> list[dict]:
+def _pair_theta_deg(*, shift: tuple[float, float], command: np.ndarray) -> float | None:
+    # Eq. 11's θ = arctan(dy/dx) is defined for pairs a pure X move apart; other pairs have none.
+    if command[1] != 0 or command[0] == 0 or not np.isfinite(shift[0]) or shift[0] == 0:
+        return None
+    return float(np.degrees(np.arctan(shift[1] / shift[0])))
+
+
+def registrations_to_list(*, calibration, positions_um: np.ndarray) -> list[dict]:
     """Return the per-pair results (SIFT offset, inliers, matches kept for the overlay, tracks)."""
     out = []
     for p in calibration.pairs:
         r = p.registration
-        keep = slice(0, OVERLAY_POINTS)
+        # evenly spaced inliers, so that the overlay shows the whole overlap
+        keep = np.unique(np.linspace(0, len(r.points_a_px) - 1, min(OVERLAY_POINTS, len(r.points_a_px))).astype(int))
         out.append({"i": p.i, "j": p.j, "dx_px": r.dx_px, "dy_px": r.dy_px, "n_matches": r.n_matches,
-                    "n_inliers": r.n_inliers, "theta_deg": float(np.degrees(np.arctan2(r.dy_px, r.dx_px))),
+                    "n_inliers": r.n_inliers,
+                    "theta_deg": _pair_theta_deg(shift=(r.dx_px, r.dy_px), command=positions_um[p.j] - positions_um[p.i]),
                     "points_i_px": r.points_a_px[keep].round(3).tolist(),
                     "points_j_px": r.points_b_px[keep].round(3).tolist(), "n_tracks": int(len(p.tracks_i_px))})
     return out
@@ -108,7 +117,7 @@ class CalibrationProcedure(Procedure):
         record = coefficients_repo.create_coefficient_set(
             sessions=ctx.sessions, capture_id=self.capture_id, job_id=ctx.job_id, rig_id=self._capture.rig_id,
             objective=self._meta.get("objective"), binning=int(self._meta.get("binning") or 1),
-            paper_model=paper, full_model=full, registrations=registrations_to_list(calibration=self._cal),
+            paper_model=paper, full_model=full, registrations=registrations_to_list(calibration=self._cal, positions_um=self._positions),
             software_version=__version__)
         self.coefficient_set_id = record.id
         return f"stored coefficient set {record.id}"

@@ -1,0 +1,261 @@
+// The Calibration tab's controller: runs a calibration of a stored capture and follows its job, loads
+// a coefficient set (the one just fitted, or any by id), and hands it to the views that show it: the
+// parameter table, the stitching overlay, the plots and the compensate form.
+//
+// The job id of a running calibration and the id of the last set shown are kept in localStorage: a
+// calibration takes tens of seconds to minutes, and a reload meanwhile must neither lose the job nor
+// leave the tab empty.
+
+import {
+  cancelJob, getCoefficientSet, getJob, getRegistrations, listCaptures, startCalibration, tileConfigurationUrl,
+} from "../api/client.js";
+import { byId, el } from "../lib/dom.js";
+import { formatCreated } from "../lib/format.js";
+import { isFinished, watchJob } from "../lib/jobStream.js";
+import { clearMessage, showError, showInfo } from "../lib/message.js";
+import { resizePlots } from "../plots/common.js";
+import { plotDistortionMap } from "../plots/distortionMap.js";
+import { plotResidualRms, plotThetaPerPair } from "../plots/residualPlots.js";
+import { bindCompensateForm, setCompensateSet } from "./compensateForm.js";
+import { renderParams } from "./calParams.js";
+import { bindOverlay, renderOverlay } from "./stitchOverlay.js";
+
+const JOB_KEY = "rigcal.calibrationJob";
+const SET_KEY = "rigcal.coefficientSet";
+
+const STATE_CLASS = {
+  queued: "busy", running: "busy", succeeded: "idle", cancelled: "warn", failed: "faulted",
+  interrupted: "faulted",
+};
+
+const state = {
+  jobId: null,
+  watcher: null,
+  loadToken: 0,    // bumped per set load, so a slow answer cannot replace a later choice
+  restored: false, // the last set is restored once, on the first showing of the tab
+};
+
+const plotNodes = () => ["cal-plot-theta", "cal-plot-rms", "cal-plot-distortion"].map(byId);
+
+// ---- capture choice ----
+
+function captureLabel(capture) {
+  const status = capture.status && capture.status !== "complete" ? ` · ${capture.status}` : "";
+  // Short enough for the card: to the minute, the id and frame count first (they tell captures apart).
+  return `capture ${capture.id} · ${capture.frames} frames${status} · ${capture.source || capture.kind || "?"} · `
+    + `${formatCreated(capture.created_at).slice(0, 16)} UTC`;
+}
+
+async function refreshCaptures() {
+  const select = byId("cal-capture");
+  const previous = select.value;
+  try {
+    const captures = await listCaptures();
+    // Newest first, like the Capture tab's list: the capture just taken is the likely one to calibrate.
+    captures.sort((a, b) => String(b.created_at).localeCompare(String(a.created_at)) || Number(b.id) - Number(a.id));
+    select.replaceChildren(...captures.map((capture) => {
+      const option = el("option", { text: captureLabel(capture) });
+      option.value = String(capture.id);
+      return option;
+    }));
+    if (captures.some((c) => String(c.id) === previous)) select.value = previous;
+    byId("cal-capture-status").textContent = captures.length === 0
+      ? "no captures stored yet: take one on the Capture tab" : "";
+  } catch (err) {
+    byId("cal-capture-status").textContent = `could not load the captures: ${err.message}`;
+  }
+  updateRunEnabled();
+}
+
+function updateRunEnabled() {
+  byId("cal-run").disabled = state.jobId !== null || byId("cal-capture").options.length === 0;
+  byId("cal-cancel").disabled = state.jobId === null;
+}
+
+// ---- the calibration job ----
+
+function renderJob(job) {
+  const progress = byId("cal-progress");
+  progress.value = job.progress;
+  progress.title = `${Math.round(job.progress * 100)} %`;
+  const badge = byId("cal-state");
+  badge.textContent = job.state;
+  badge.className = `status ${STATE_CLASS[job.state] || ""}`;
+  badge.dataset.state = job.state;
+  byId("cal-job-message").textContent = job.message || "";
+}
+
+async function follow(jobId) {
+  state.jobId = jobId;
+  localStorage.setItem(JOB_KEY, jobId);
+  updateRunEnabled();
+  state.watcher = watchJob(jobId, renderJob);
+  try {
+    const job = await state.watcher.done;
+    const result = job.result || {};
+    if (job.state === "succeeded" && result.coefficient_set_id !== undefined) {
+      showInfo(`Calibration of capture ${result.capture_id} done: coefficient set ${result.coefficient_set_id}.`);
+      await loadSet(result.coefficient_set_id, { quiet: true });
+    } else if (job.state === "cancelled") {
+      showInfo("Calibration cancelled.");
+    } else {
+      showError(job.error || { message: `calibration ${job.state}: ${job.message}` });
+    }
+  } catch (err) {
+    showError(err);
+  } finally {
+    localStorage.removeItem(JOB_KEY);
+    state.jobId = null;
+    state.watcher = null;
+    updateRunEnabled();
+  }
+}
+
+async function run(event) {
+  event.preventDefault();
+  const captureId = Number(byId("cal-capture").value);
+  if (!captureId) {
+    showError({ message: "no capture selected", field: "capture_id" });
+    return;
+  }
+  clearMessage();
+  byId("cal-run").disabled = true; // no second run while the first request is in flight
+  let created;
+  try {
+    created = await startCalibration(captureId);
+  } catch (err) {
+    showError(err);
+    updateRunEnabled();
+    return;
+  }
+  renderJob({ state: "queued", progress: 0, message: `calibrating capture ${captureId}` });
+  follow(created.job_id);
+}
+
+async function cancel() {
+  const { jobId } = state;
+  if (!jobId) return;
+  byId("cal-cancel").disabled = true; // one request; the stream tells when the job stopped
+  try {
+    const job = await cancelJob(jobId);
+    if (state.jobId === jobId) renderJob(job);
+  } catch (err) {
+    showError(err);
+  }
+}
+
+async function attachToRunningJob() {
+  const jobId = localStorage.getItem(JOB_KEY);
+  if (!jobId || state.jobId) return;
+  try {
+    const job = await getJob(jobId);
+    if (state.jobId) return;
+    if (job.kind === "calibration" && !isFinished(job)) {
+      renderJob(job);
+      follow(job.id);
+    } else {
+      localStorage.removeItem(JOB_KEY);
+    }
+  } catch (err) {
+    localStorage.removeItem(JOB_KEY); // unknown to the server (e.g. another data directory)
+  }
+}
+
+// ---- the coefficient set ----
+
+function renderMeta(set) {
+  const meta = byId("cal-set-meta");
+  const parts = [
+    `set ${set.id}`, `capture ${set.capture_id}`, `rig ${set.rig_id || "—"}`, `objective ${set.objective || "—"}`,
+    `binning ${set.binning}`, `software ${set.software_version}`, `created ${formatCreated(set.created_at)} UTC`,
+  ];
+  const link = el("a", { text: "Fiji TileConfiguration" });
+  link.href = tileConfigurationUrl(set.id);
+  link.target = "_blank";
+  link.rel = "noopener";
+  meta.replaceChildren(parts.join(" · "), " · ", link);
+  byId("cal-results-title").textContent = `Coefficient set ${set.id} (capture ${set.capture_id})`;
+}
+
+// `quiet` keeps #message (it holds the calibration's outcome); `restoring` is the silent reload of the
+// last set shown, which may no longer exist (another data directory): then it is just forgotten.
+async function loadSet(setId, { quiet = false, restoring = false } = {}) {
+  const token = ++state.loadToken;
+  byId("cal-set-id").value = String(setId);
+  let set;
+  try {
+    set = await getCoefficientSet(setId);
+  } catch (err) {
+    if (restoring) {
+      localStorage.removeItem(SET_KEY);
+      if (token === state.loadToken) byId("cal-set-id").value = "";
+    } else if (token === state.loadToken) showError(err);
+    return;
+  }
+  if (token !== state.loadToken) return;
+  if (!quiet) clearMessage();
+  localStorage.setItem(SET_KEY, String(set.id));
+  byId("cal-results").hidden = false;
+  renderMeta(set);
+  renderParams(set);
+  setCompensateSet(set.id);
+  byId("cal-results").dataset.setId = String(set.id);
+
+  // The plots and the overlay load more (plotly, frames, registrations); each reports its own failure
+  // without blanking the table above.
+  const plots = [
+    plotThetaPerPair(byId("cal-plot-theta"), set),
+    plotResidualRms(byId("cal-plot-rms"), set),
+    plotDistortionMap(byId("cal-plot-distortion"), set),
+  ].map((p) => p.catch((err) => showError({ message: `could not draw the plots: ${err.message}` })));
+  try {
+    const registrations = await getRegistrations(set.id);
+    if (token === state.loadToken) renderOverlay(set.capture_id, registrations);
+  } catch (err) {
+    if (token === state.loadToken) {
+      byId("cal-overlay-info").textContent = `could not load the registrations: ${err.message}`;
+    }
+  }
+  await Promise.all(plots);
+}
+
+function invalidSetId() {
+  const err = new Error("enter a coefficient set id (a whole number from 1)");
+  err.field = "coefficient_set_id";
+  return err;
+}
+
+function submitLoad(event) {
+  event.preventDefault();
+  const raw = byId("cal-set-id").value.trim();
+  const id = Number(raw);
+  if (raw === "" || !Number.isInteger(id) || id < 1) {
+    showError(invalidSetId());
+    return;
+  }
+  loadSet(id);
+}
+
+// Called by the tab bar.
+export function setCalibrationTabActive(active) {
+  if (!active) return; // a running calibration is followed even while another tab is shown
+  refreshCaptures();
+  attachToRunningJob();
+  if (!state.restored) {
+    state.restored = true;
+    const saved = Number(localStorage.getItem(SET_KEY));
+    if (Number.isInteger(saved) && saved >= 1 && byId("cal-results").hidden) {
+      loadSet(saved, { quiet: true, restoring: true });
+    }
+  }
+  // Plots drawn while the panel was hidden get their real size now.
+  requestAnimationFrame(() => resizePlots(plotNodes()));
+}
+
+export function initCalibrationView() {
+  byId("cal-run-form").addEventListener("submit", run);
+  byId("cal-cancel").addEventListener("click", cancel);
+  byId("cal-load-form").addEventListener("submit", submitLoad);
+  bindOverlay();
+  bindCompensateForm(showError);
+}
