@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+import traceback
 from pathlib import Path
 
 import cv2
@@ -388,6 +389,47 @@ def print_bootstrap(*, b: dict, cal, label: str) -> None:
 
 # ----------------------------------------------------------------------------------------------- main
 
+def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
+    """Capture one plan on a fresh seeded rig, calibrate it, print parameters, trials and registration."""
+    rig = build_virtual_rig(preset=preset, seed=args.seed)
+    truth = rig.truth
+    plan = make_plan(name=plan_name, optics=truth.optics)
+    cap = capture_plan(rig=rig, plan=plan)
+    pitch = rig.camera.ruler.pitch_um
+    print(f"  capture: {len(cap.images)} frames, step {plan.step_x_um:.1f} × {plan.step_y_um:.1f} µm, "
+          f"start_dir {cap.start_dir}, {cap.elapsed_s:.1f} s to render")
+    w = calibrate_in_subprocess(cap=cap, nominal=rig.nominal_um_per_px, pitch=pitch, workdir=workdir,
+                                tag=f"{preset}-{plan_name}", trace=not args.no_trace)
+    cal, paper = w["cal"], w["paper"]
+    t = cal.timings_s
+    tm = w["tracemalloc_peak_b"]
+    print(f"  calibrate_grid (fresh subprocess{', tracemalloc on' if w['traced'] else ''}, load average "
+          f"{os.getloadavg()[0]:.1f} after): wall "
+          f"{w['wall_s']:.1f} s, CPU {w['cpu_s']:.1f} s; features {t['features_s']:.1f} s, registration "
+          f"{t['registration_s']:.1f} s, lines {t['lines_s']:.1f} s, fit {t['fit_s']:.1f} s; "
+          f"{len(cal.pairs)} pairs")
+    print(f"  peak memory: process ru_maxrss {w['rss_after_kb'] / 1024:.0f} MiB (after loading the frames "
+          f"{w['rss_before_kb'] / 1024:.0f} MiB); Python allocations (tracemalloc) peak "
+          f"{fmt(tm / 2**20 if tm is not None else None, '.0f')} MiB; paper model {w['paper_s']:.1f} s"
+          + (f" — FAILED: {w['paper_error']}" if w["paper_error"] else ""))
+    tv = true_values(truth=truth)
+    errs = print_full_params(full=cal.full, truth_v=tv)
+    if paper is not None:
+        print_paper_params(paper=paper, truth_v=tv, truth=truth)
+    print(f"  click-to-centre: {args.trials} paired trials, clicks uniform in the central 90 %, start "
+          f"uniform in ±{START_BOX_UM / 1000:.0f} mm with a random final approach direction")
+    res = click_trials(rig=rig, full=cal.full, paper=paper, n_trials=args.trials,
+                       seed=args.seed * 1000 + PRESETS.index(preset) * 10 + PLAN_NAMES.index(plan_name))
+    stats = summarise_trials(res)
+    print_trials(stats)
+    reg = registration_comparison(cap=cap, cal=cal, optics=truth.optics,
+                                  features_s_per_frame=t["features_s"] / len(cap.images))
+    print_registration(reg)
+    return {"summary": {"preset": preset, "plan": plan_name, "stats": stats, "errs": errs, "wall_s": w["wall_s"],
+                        "rss_mib": w["rss_after_kb"] / 1024, "full": cal.full, "truth": tv},
+            "keep": {"cap": cap, "cal": cal, "nominal": rig.nominal_um_per_px, "pitch": pitch, "preset": preset}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="only the typical preset (both plans)")
@@ -395,6 +437,8 @@ def main() -> None:
     parser.add_argument("--plans", default=None, help="comma-separated plans (default: paper,reversal)")
     parser.add_argument("--trials", type=int, default=300, help="click-to-centre trials per capture and model")
     parser.add_argument("--bootstrap", type=int, default=20, help="bootstrap resamples (typical, paper plan)")
+    parser.add_argument("--boot-lines", action="store_true",
+                        help="a second bootstrap that also resamples the frames' ruler line points")
     parser.add_argument("--mc", type=int, default=0,
                         help="extra capture seeds (typical, paper plan) for a Monte Carlo check of u")
     parser.add_argument("--seed", type=int, default=11)
@@ -423,54 +467,31 @@ def main() -> None:
         for plan_name in plans:
             tag = f"{preset}/{plan_name}"
             print(f"\n=== {tag} " + "=" * (90 - len(tag)))
-            rig = build_virtual_rig(preset=preset, seed=args.seed)
-            truth = rig.truth
-            plan = make_plan(name=plan_name, optics=truth.optics)
-            cap = capture_plan(rig=rig, plan=plan)
-            pitch = rig.camera.ruler.pitch_um
-            print(f"  capture: {len(cap.images)} frames, step {plan.step_x_um:.1f} × {plan.step_y_um:.1f} µm, "
-                  f"start_dir {cap.start_dir}, {cap.elapsed_s:.1f} s to render")
-            w = calibrate_in_subprocess(cap=cap, nominal=rig.nominal_um_per_px, pitch=pitch, workdir=workdir,
-                                        tag=f"{preset}-{plan_name}", trace=not args.no_trace)
-            cal, paper = w["cal"], w["paper"]
-            t = cal.timings_s
-            tm = w["tracemalloc_peak_b"]
-            print(f"  calibrate_grid (fresh subprocess{', tracemalloc on' if w['traced'] else ''}): wall "
-                  f"{w['wall_s']:.1f} s, CPU {w['cpu_s']:.1f} s; features {t['features_s']:.1f} s, registration "
-                  f"{t['registration_s']:.1f} s, lines {t['lines_s']:.1f} s, fit {t['fit_s']:.1f} s; "
-                  f"{len(cal.pairs)} pairs")
-            print(f"  peak memory: process ru_maxrss {w['rss_after_kb'] / 1024:.0f} MiB (after loading the frames "
-                  f"{w['rss_before_kb'] / 1024:.0f} MiB); Python allocations (tracemalloc) peak "
-                  f"{fmt(tm / 2**20 if tm is not None else None, '.0f')} MiB; paper model {w['paper_s']:.1f} s"
-                  + (f" — FAILED: {w['paper_error']}" if w["paper_error"] else ""))
-            tv = true_values(truth=truth)
-            errs = print_full_params(full=cal.full, truth_v=tv)
-            if paper is not None:
-                print_paper_params(paper=paper, truth_v=tv, truth=truth)
-            print(f"  click-to-centre: {args.trials} paired trials, clicks uniform in the central 90 %, start "
-                  f"uniform in ±{START_BOX_UM / 1000:.0f} mm with a random final approach direction")
-            res = click_trials(rig=rig, full=cal.full, paper=paper, n_trials=args.trials,
-                               seed=args.seed * 1000 + PRESETS.index(preset) * 10 + PLAN_NAMES.index(plan_name))
-            stats = summarise_trials(res)
-            print_trials(stats)
-            reg = registration_comparison(cap=cap, cal=cal, optics=truth.optics,
-                                          features_s_per_frame=t["features_s"] / len(cap.images))
-            print_registration(reg)
-            summary.append({"preset": preset, "plan": plan_name, "stats": stats, "errs": errs, "wall_s": w["wall_s"],
-                            "rss_mib": w["rss_after_kb"] / 1024, "full": cal.full, "truth": tv})
+            try:
+                one = run_capture(preset=preset, plan_name=plan_name, args=args, workdir=workdir)
+            except Exception:  # a failing capture is a finding: print it and go on with the others
+                traceback.print_exc(file=sys.stdout)
+                print(f"  {tag}: FAILED (traceback above)")
+                continue
+            summary.append(one["summary"])
             if preset == presets[0] and plan_name == "paper":
-                keep = {"cap": cap, "cal": cal, "nominal": rig.nominal_um_per_px, "pitch": pitch, "preset": preset}
+                keep = one["keep"]
     if args.bootstrap > 0 and keep:
         print(f"\n=== bootstrap of the full model's uncertainties: {keep['preset']}/paper, {args.bootstrap} "
               f"resamples " + "=" * 30)
         b = bootstrap(cap=keep["cap"], cal=keep["cal"], nominal=keep["nominal"], pitch=keep["pitch"],
                       n_boot=args.bootstrap, seed=args.seed, lines_too=False)
         print_bootstrap(b=b, cal=keep["cal"], label="pairs resampled with replacement, line points kept")
-        b2 = bootstrap(cap=keep["cap"], cal=keep["cal"], nominal=keep["nominal"], pitch=keep["pitch"],
-                       n_boot=args.bootstrap, seed=args.seed + 1, lines_too=True)
-        print_bootstrap(b=b2, cal=keep["cal"], label="pairs and line frames resampled with replacement")
+        if args.boot_lines:
+            b2 = bootstrap(cap=keep["cap"], cal=keep["cal"], nominal=keep["nominal"], pitch=keep["pitch"],
+                           n_boot=args.bootstrap, seed=args.seed + 1, lines_too=True)
+            print_bootstrap(b=b2, cal=keep["cal"], label="pairs and line frames resampled with replacement")
     if args.mc > 0:
-        monte_carlo(preset=presets[0], n=args.mc, seed=args.seed, workdir=workdir)
+        try:
+            monte_carlo(preset=presets[0], n=args.mc, seed=args.seed, workdir=workdir)
+        except Exception:
+            traceback.print_exc(file=sys.stdout)
+            print("  Monte Carlo: FAILED (traceback above)")
     print_summary(summary)
 
 

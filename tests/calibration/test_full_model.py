@@ -86,3 +86,17 @@ def test_undistort_inverts_distort():
     pts = np.random.default_rng(2).uniform([0, 0], [1199, 899], size=(500, 2))
     assert np.abs(undistort_points(points_px=distort_points(points_px=pts, distortion=dist), distortion=dist)
                   - pts).max() < 1e-9
+
+
+def test_without_a_ruler_the_stage_is_reported_relative_to_the_nominal_scale():
+    data, J0, truth = make_synthetic_capture(preset="typical", seed=3, points_per_pair=30, moves_per_leg=4)
+    no_ruler = type(data)(**{**data.__dict__, "ruler_pitch_um": None,
+                             "nominal_um_per_px": truth.optics.um_per_px})
+    model = fit_rig_model(data=no_ruler, J0=J0)
+    assert not model.ruler_in_view and model.stats["scale_reference"].startswith("nominal_um_per_px")
+    assert model.values["um_per_px_x"] == pytest.approx(truth.optics.um_per_px, rel=1e-6), "held at nominal"
+    assert model.values["shear"] == pytest.approx(0.0, abs=1e-6)
+    # the virtual camera's true scale equals the nominal one, so the relative stage errors are the true ones
+    assert model.values["theta_deg"] == pytest.approx(truth.optics.theta_deg, abs=0.005)
+    assert model.values["scale_xp"] == pytest.approx(truth.stage.scale_xp, abs=5e-5)
+    assert model.values["squareness_deg"] == pytest.approx(truth.stage.squareness_deg, abs=0.01)

@@ -43,6 +43,7 @@ class FitData:
     line_pts_px: np.ndarray          # (L, 2)
     line_family: np.ndarray          # (L,) 0: constant ruler x, 1: constant ruler y
     ruler_pitch_um: float | None
+    nominal_um_per_px: float | None = None  # without a ruler, J is held at this scale (no shear)
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,17 @@ def _residual_groups(x: np.ndarray, data: FitData, corr_keep: np.ndarray, line_k
         r_line = _wrap(across, data.ruler_pitch_um)
     model = predict_positions(commands_um=data.commands_um, errors=_stage(g), start_dir=data.start_dir)
     r_stage = (positions - model - g[18:20]).ravel()
+    if _scale_from_nominal(data):
+        # No ruler: camera and stage scale cannot be told apart, so J is held to a rotation (and flip) at
+        # the nominal µm per pixel and the stage errors are reported relative to it.
+        s = data.nominal_um_per_px
+        penalty = 1e7 * np.array([np.hypot(*J[:, 0]) * s - 1, np.hypot(*J[:, 1]) * s - 1, J[:, 0] @ J[:, 1] * s * s])
+        r_stage = np.concatenate([r_stage, penalty * 0.05])  # in µm-equivalents of the stage group's σ scale
     return r_corr, r_line, r_stage
+
+
+def _scale_from_nominal(data: FitData) -> bool:
+    return not (data.ruler_pitch_um and len(data.line_frame)) and bool(data.nominal_um_per_px)
 
 
 def _sparsity(data: FitData, corr_keep: np.ndarray, line_keep: np.ndarray, free: np.ndarray, n_lines: int):
@@ -136,8 +147,12 @@ def _sparsity(data: FitData, corr_keep: np.ndarray, line_keep: np.ndarray, free:
     add(stage_rows, np.r_[8:15, 18:20])
     rows.append(stage_rows[2:])
     cols.append(NG + np.arange(2 * (n - 1)))
+    n_rows = base + 2 * n
+    if _scale_from_nominal(data):
+        add(n_rows + np.arange(3), np.arange(4))
+        n_rows += 3
     r, c = np.concatenate(rows), np.concatenate(cols)
-    S = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(base + 2 * n, NG + 2 * (n - 1)))
+    S = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n_rows, NG + 2 * (n - 1)))
     return S.tocsc()[:, np.flatnonzero(free)]
 
 

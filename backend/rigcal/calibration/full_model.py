@@ -149,7 +149,9 @@ def _assemble(*, data: FitData, result, zeroed: tuple[str, ...]) -> FullModel:
     stage = StageErrors(*(values[n_] for n_ in GLOBAL_NAMES[8:15]))
     stats = {"correspondences": int(result.corr_keep.sum()), "correspondences_rejected": int((~result.corr_keep).sum()),
              "line_points": int(result.line_keep.sum()), "line_points_rejected": int((~result.line_keep).sum()),
-             "frames": n, "rms_corr_px": result.sigma_corr_px, "rms_line_um": result.sigma_line_um,
+             "frames": n, "scale_reference": "ruler" if data.ruler_pitch_um and len(data.line_frame)
+             else "nominal_um_per_px (no ruler in view: stage errors are relative to the nominal scale)",
+             "rms_corr_px": result.sigma_corr_px, "rms_line_um": result.sigma_line_um,
              "rms_stage_um": result.sigma_stage_um,
              "frame_positions_um": np.vstack([np.zeros(2), x[NG:].reshape(-1, 2)]).tolist()}
     return FullModel(j_px_per_um=tuple(float(v) for v in x[:4]), distortion=dist, stage=stage,

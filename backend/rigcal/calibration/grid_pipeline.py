@@ -114,6 +114,7 @@ def calibrate_grid(*, images: list[np.ndarray], positions_um: np.ndarray, nomina
         report(0.8, "ruler lines extracted")
     t["lines"] = time.perf_counter()
     data = _fit_data(width, height, positions_um, start_dir, pairs, line_frame, line_pts, line_fam, ruler_pitch_um)
+    data = FitData(**{**data.__dict__, "nominal_um_per_px": nominal_um_per_px})
     full = fit_rig_model(data=data, J0=J0)
     t["fit"] = time.perf_counter()
     report(1.0, "full model fitted")
