@@ -86,18 +86,19 @@ def base_url(server):
     return server
 
 
+def api_call(server: str, method: str, path: str, body: dict | None = None):
+    """GET/POST JSON against the server directly; returns (status, body)."""
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(f"{server}/api/v1{path}", data=data, method=method,
+                                 headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as response:
+            return response.status, json.load(response)
+    except urllib.error.HTTPError as err:
+        return err.code, json.load(err)
+
+
 @pytest.fixture
 def api(server):
     """GET/POST JSON against the server directly, to check what the page shows."""
-
-    def call(method: str, path: str, body: dict | None = None):
-        data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(f"{server}/api/v1{path}", data=data, method=method,
-                                     headers={"Content-Type": "application/json"})
-        try:
-            with urllib.request.urlopen(req, timeout=10) as response:
-                return response.status, json.load(response)
-        except urllib.error.HTTPError as err:
-            return err.code, json.load(err)
-
-    return call
+    return lambda method, path, body=None: api_call(server, method, path, body)

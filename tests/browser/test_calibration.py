@@ -7,14 +7,13 @@ from the page. It is the slow part (~20–40 s on a lab PC, ~100 s measured on a
 it runs once and the set it stores is reused by the later tests of this module.
 """
 
-import json
 import re
 import time
-import urllib.error
-import urllib.request
 
 import pytest
 from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import api_call
 
 RIG = "virtual"
 TIMEOUT_MS = 10_000
@@ -44,14 +43,7 @@ PLOT_JS = """(node) => ({
 
 def call(server: str, method: str, path: str, body: dict | None = None):
     """The `api` fixture's request, for module-scoped fixtures (which cannot use a function fixture)."""
-    data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(f"{server}/api/v1{path}", data=data, method=method,
-                                 headers={"Content-Type": "application/json"})
-    try:
-        with urllib.request.urlopen(req, timeout=10) as response:
-            return response.status, json.load(response)
-    except urllib.error.HTTPError as err:
-        return err.code, json.load(err)
+    return api_call(server, method, path, body)
 
 
 def wait_for_job(server: str, job_id: str, timeout_s: float) -> dict:

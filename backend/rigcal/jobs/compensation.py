@@ -51,7 +51,7 @@ def compensate(*, sessions, coefficient_set_id: int, dx_um: float, dy_um: float,
     if model == "full":
         cx, cy, nx, ny = full_command_for_displacement(model=full_model_from_dict(data=record.full_model), dx_um=dx_um,
                                                        dy_um=dy_um, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
-        return _finish(cx, cy, nx, ny, model) | {"new_dir_x": nx, "new_dir_y": ny}
+        return _finish(cx, cy, nx, ny, model)
     if model == "paper":
         cx, cy = paper_command_for_displacement(model=_paper(record), dx_um=dx_um, dy_um=dy_um)
         return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
@@ -72,7 +72,7 @@ def click_to_center(*, sessions, coefficient_set_id: int, u_px: float, v_px: flo
     if model == "full":
         cx, cy, nx, ny = full_command_for_click(model=full, u_px=u_px, v_px=v_px, prev_dir_x=prev_dir_x,
                                                 prev_dir_y=prev_dir_y)
-        return _finish(cx, cy, nx, ny, model) | {"new_dir_x": nx, "new_dir_y": ny}
+        return _finish(cx, cy, nx, ny, model)
     if model == "paper":
         cx, cy = paper_command_for_click(model=_paper(record), u_px=u_px, v_px=v_px, width_px=full.width_px,
                                          height_px=full.height_px)
