@@ -14,6 +14,8 @@ Run:   .venv/bin/python bench/grid_calibration.py [--quick] [--trials N] [--boot
 """
 
 import argparse
+import dataclasses
+import hashlib
 import math
 import os
 import pickle
@@ -33,14 +35,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _sim import (  # noqa: E402
     ROOT, StageState, capture_plan, click_residual_um, distorted_overlap_shift_px, ideal_shift_px, make_plan,
-    none_command_for_click, oracle_command_for_click, track_errors_px, true_values, undistort_px)
+    none_command_for_click, oracle_command_for_click, track_errors_px, true_stage_errors, true_values, undistort_px)
 
 from rigcal.calibration import grid_pipeline  # noqa: E402
+from rigcal.calibration.full_fit import FitData  # noqa: E402
 from rigcal.calibration.full_model import fit_rig_model, full_command_for_click  # noqa: E402
 from rigcal.calibration.lines import extract_line_points  # noqa: E402
 from rigcal.calibration.overlaps import estimate_flat_field, normalise_frame, track_correspondences  # noqa: E402
 from rigcal.calibration.paper_model import fit_paper_model, paper_command_for_click  # noqa: E402
 from rigcal.calibration.sift import register_pair  # noqa: E402
+from rigcal.calibration.stage_model import predict_positions  # noqa: E402
 from rigcal.devices.simulated.rig import build_virtual_rig  # noqa: E402
 
 PRESETS = ("typical", "backlash", "distorted")
@@ -52,6 +56,27 @@ START_BOX_UM = 2000.0
 
 # ----------------------------------------------------------------------------------------------- worker
 
+def _vm_hwm_kb() -> int | None:
+    """Return this address space's peak resident set (VmHWM, kB); unlike ru_maxrss it is not inherited from
+    the parent across fork/exec."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
+def calibration_source_hash() -> str:
+    """Return a short hash of the calibration package's sources (the code under test may change between runs)."""
+    h = hashlib.sha256()
+    for path in sorted((ROOT / "backend" / "rigcal" / "calibration").glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:10]
+
+
 def run_worker(npz_path: str, out_path: str, trace: bool) -> None:
     """Calibrate one stored capture in this (fresh) process and pickle the models, timings and peaks."""
     d = np.load(npz_path)
@@ -59,6 +84,7 @@ def run_worker(npz_path: str, out_path: str, trace: bool) -> None:
     positions, start_dir = d["positions"], tuple(int(v) for v in d["start_dir"])
     nominal, pitch = float(d["nominal"]), float(d["pitch"])
     rss_before_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hwm_before_kb = _vm_hwm_kb()
     if trace:
         tracemalloc.start()
         tm_base = tracemalloc.get_traced_memory()[0]
@@ -67,6 +93,7 @@ def run_worker(npz_path: str, out_path: str, trace: bool) -> None:
                                        ruler_pitch_um=pitch, start_dir=start_dir)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     rss_after_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hwm_kb = _vm_hwm_kb()
     tm_peak = tm_overhead = None
     if trace:
         tm_peak = tracemalloc.get_traced_memory()[1] - tm_base
@@ -82,6 +109,7 @@ def run_worker(npz_path: str, out_path: str, trace: bool) -> None:
     with open(out_path, "wb") as fh:
         pickle.dump({"cal": cal, "paper": paper, "paper_error": paper_error, "paper_s": paper_s,
                      "wall_s": wall, "cpu_s": cpu, "rss_before_kb": rss_before_kb, "rss_after_kb": rss_after_kb,
+                     "hwm_before_kb": hwm_before_kb, "hwm_after_kb": hwm_kb, "source_hash": calibration_source_hash(),
                      "tracemalloc_peak_b": tm_peak, "tracemalloc_overhead_b": tm_overhead, "traced": trace}, fh)
 
 
@@ -115,6 +143,16 @@ def fmt(v, spec=".6g") -> str:
 FULL_PARAMS = ("theta_deg", "um_per_px_x", "um_per_px_y", "shear", "k1", "k2", "pp_u_px", "pp_v_px", "scale_xp",
                "scale_xm", "scale_yp", "scale_ym", "backlash_x_um", "backlash_y_um", "squareness_deg",
                "repeat_sigma_um")
+
+
+def realised_sigma_um(*, cap, truth) -> float:
+    """Return the sample σ of the capture's repeatability draws: true positions minus the true stage model's
+    noise-free prediction, relative to frame 0 (the common offset of frame 0's own draw removed)."""
+    commands = np.vstack([np.zeros(2), np.diff(cap.positions_um, axis=0)])
+    model = predict_positions(commands_um=commands, errors=true_stage_errors(truth=truth), start_dir=cap.start_dir)
+    r = (cap.true_lab_um - cap.true_lab_um[0]) - model
+    r = r[1:] - r[1:].mean(axis=0)
+    return float(np.sqrt(np.sum(r * r) / (2 * (len(r) - 1))))
 
 
 def print_full_params(*, full, truth_v: dict) -> dict:
@@ -251,6 +289,8 @@ def registration_comparison(*, cap, cal, optics, features_s_per_frame: float) ->
     norm = [normalise_frame(image=img, flat=flat) for img in cap.images]
     window = cv2.createHanningWindow((optics.width_px, optics.height_px), cv2.CV_32F)
     e_track_mean, e_track_all, e_sift_i, e_sift_d, e_pc_i, e_pc_d = [], [], [], [], [], []
+    e_pcu_i, e_pcu_d = [], []
+    wrap = np.array([[a * optics.width_px, b * optics.height_px] for a in (-1, 0, 1) for b in (-1, 0, 1)], float)
     t_reg, t_track, t_pc, missing = [], [], [], 0
     for k in range(n - 1):
         li, lj = cap.true_lab_um[k], cap.true_lab_um[k + 1]
@@ -262,6 +302,13 @@ def registration_comparison(*, cap, cal, optics, features_s_per_frame: float) ->
         t_pc.append(time.perf_counter() - t0)
         e_pc_i.append(np.array([pcx, pcy]) - ideal)
         e_pc_d.append(np.array([pcx, pcy]) - dist)
+        # The DFT shift is only known modulo the frame size, and a half-field step sits at ±W/2: take the
+        # branch nearest the pipeline's coarse prediction J0·Δcommand (what its gated SIFT uses too).
+        prior = cal.J0_px_per_um @ (cap.positions_um[k + 1] - cap.positions_um[k])
+        cands = np.array([pcx, pcy]) + wrap
+        pcu = cands[np.argmin(np.linalg.norm(cands - prior, axis=1))]
+        e_pcu_i.append(pcu - ideal)
+        e_pcu_d.append(pcu - dist)
         t0 = time.perf_counter()
         reg = register_pair(features_a=cal.features[k], features_b=cal.features[k + 1])
         t_reg.append(time.perf_counter() - t0)
@@ -294,6 +341,7 @@ def registration_comparison(*, cap, cal, optics, features_s_per_frame: float) ->
     out = {"pairs": n - 1, "missing": missing, "track_mean": rms(e_track_mean), "track_each": rms(np.vstack(e_track_all)),
            "sift_ideal": rms(e_sift_i), "sift_dist": rms(e_sift_d), "pc_ideal": rms(e_pc_i), "pc_dist": rms(e_pc_d),
            "pc_dist_ok": rms(pc_ok), "pc_gross": gross(e_pc_d), "sift_gross": gross(e_sift_d),
+           "pcu_ideal": rms(e_pcu_i), "pcu_dist": rms(e_pcu_d), "pcu_gross": gross(e_pcu_d),
            "t_feat": features_s_per_frame, "t_reg": float(np.median(t_reg)), "t_track": float(np.median(t_track)),
            "t_pc": float(np.median(t_pc))}
     out["t_sift_pair"] = out["t_feat"] + out["t_reg"]
@@ -308,11 +356,14 @@ def print_registration(r: dict) -> None:
           f"   (each track vs its true position: {r['track_each']:.4f})")
     print(f"    pipeline SIFT+RANSAC (registration.dx/dy) vs J·ΔP: {r['sift_ideal']:.4f}; vs the true mean "
           f"distorted overlap shift: {r['sift_dist']:.4f}; gross (>2 px): {r['sift_gross']}")
-    print(f"    cv2.phaseCorrelate (float32, Hanning) vs J·ΔP: {r['pc_ideal']:.4f}; vs the mean distorted overlap "
-          f"shift: {r['pc_dist']:.4f}; gross (>2 px): {r['pc_gross']}; without gross: {r['pc_dist_ok']:.4f}")
-    print(f"    ratios of RMS error: phaseCorrelate/tracks {r['pc_ideal'] / r['track_mean']:.1f}×, "
-          f"SIFT/tracks {r['sift_ideal'] / r['track_mean']:.1f}× (vs J·ΔP); phaseCorrelate/SIFT "
-          f"{r['pc_dist'] / r['sift_dist']:.2f}× (vs overlap shift)")
+    print(f"    cv2.phaseCorrelate (float32, Hanning) as returned, vs J·ΔP: {r['pc_ideal']:.4f}; vs the mean distorted "
+          f"overlap shift: {r['pc_dist']:.4f}; gross (>2 px): {r['pc_gross']}; RMS without the gross: "
+          f"{r['pc_dist_ok']:.4f}")
+    print(f"    cv2.phaseCorrelate unwrapped (± W, H branch nearest J0·Δcommand), vs J·ΔP: {r['pcu_ideal']:.4f}; vs the "
+          f"mean distorted overlap shift: {r['pcu_dist']:.4f}; gross (>2 px): {r['pcu_gross']}")
+    print(f"    ratios of RMS error vs J·ΔP: phaseCorrelate (unwrapped)/tracks {r['pcu_ideal'] / r['track_mean']:.0f}×, "
+          f"SIFT/tracks {r['sift_ideal'] / r['track_mean']:.0f}×; vs the overlap shift: phaseCorrelate (unwrapped)/SIFT "
+          f"{r['pcu_dist'] / r['sift_dist']:.2f}×")
     print(f"    time per pair (median, this process): phaseCorrelate {1e3 * r['t_pc']:.1f} ms; SIFT = features "
           f"{1e3 * r['t_feat']:.0f} ms/frame (amortised, worker) + match {1e3 * r['t_reg']:.1f} ms = "
           f"{1e3 * r['t_sift_pair']:.0f} ms; pipeline = SIFT + tracks {1e3 * r['t_track']:.1f} ms = "
@@ -341,14 +392,22 @@ def line_observations(*, images, nominal: float, pitch: float):
     return frames, pts, fams
 
 
+def fit_data_like_pipeline(*, w: int, h: int, cap, pairs, lf, lp, lfam, pitch: float, nominal: float) -> FitData:
+    """Build FitData exactly as calibrate_grid does (its own _fit_data, plus the nominal scale when it has one)."""
+    data = grid_pipeline._fit_data(w, h, cap.positions_um, cap.start_dir, pairs, lf, lp, lfam, pitch)
+    if "nominal_um_per_px" in {f.name for f in dataclasses.fields(FitData)}:
+        data = dataclasses.replace(data, nominal_um_per_px=nominal)
+    return data
+
+
 def bootstrap(*, cap, cal, nominal: float, pitch: float, n_boot: int, seed: int, lines_too: bool) -> dict:
     """Resample the pairs (and, with lines_too, the line frames) with replacement, refit, return the spread."""
     w, h = cap.images[0].shape[1], cap.images[0].shape[0]
     lf, lp, lfam = line_observations(images=cap.images, nominal=nominal, pitch=pitch)
     pairs = list(cal.pairs)
     t0 = time.perf_counter()
-    ref = fit_rig_model(data=grid_pipeline._fit_data(w, h, cap.positions_um, cap.start_dir, pairs, lf, lp, lfam, pitch),
-                        J0=cal.J0_px_per_um)
+    ref = fit_rig_model(data=fit_data_like_pipeline(w=w, h=h, cap=cap, pairs=pairs, lf=lf, lp=lp, lfam=lfam,
+                                                    pitch=pitch, nominal=nominal), J0=cal.J0_px_per_um)
     t_ref = time.perf_counter() - t0
     same = max(abs(ref.values[k] - cal.full.values[k]) / max(cal.full.uncertainties[k], 1e-12)
                for k in BOOT_PARAMS if cal.full.uncertainties[k] > 0)
@@ -364,8 +423,8 @@ def bootstrap(*, cap, cal, nominal: float, pitch: float, n_boot: int, seed: int,
         else:
             blf, blp, blfam = lf, lp, lfam
         t0 = time.perf_counter()
-        m = fit_rig_model(data=grid_pipeline._fit_data(w, h, cap.positions_um, cap.start_dir, bp, blf, blp, blfam,
-                                                       pitch), J0=cal.J0_px_per_um)
+        m = fit_rig_model(data=fit_data_like_pipeline(w=w, h=h, cap=cap, pairs=bp, lf=blf, lp=blp, lfam=blfam,
+                                                      pitch=pitch, nominal=nominal), J0=cal.J0_px_per_um)
         times.append(time.perf_counter() - t0)
         for k in BOOT_PARAMS:
             samples[k].append(m.values[k])
@@ -408,11 +467,15 @@ def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
           f"{w['wall_s']:.1f} s, CPU {w['cpu_s']:.1f} s; features {t['features_s']:.1f} s, registration "
           f"{t['registration_s']:.1f} s, lines {t['lines_s']:.1f} s, fit {t['fit_s']:.1f} s; "
           f"{len(cal.pairs)} pairs")
-    print(f"  peak memory: process ru_maxrss {w['rss_after_kb'] / 1024:.0f} MiB (after loading the frames "
-          f"{w['rss_before_kb'] / 1024:.0f} MiB); Python allocations (tracemalloc) peak "
-          f"{fmt(tm / 2**20 if tm is not None else None, '.0f')} MiB; paper model {w['paper_s']:.1f} s"
+    print(f"  peak memory of the worker: VmHWM {fmt(w['hwm_after_kb'] / 1024, '.0f')} MiB (after imports and "
+          f"loading the frames {fmt(w['hwm_before_kb'] / 1024, '.0f')} MiB); ru_maxrss {w['rss_after_kb'] / 1024:.0f} MiB "
+          f"(before {w['rss_before_kb'] / 1024:.0f} MiB: it inherits the parent's RSS at spawn); Python "
+          f"allocations (tracemalloc) peak {fmt(tm / 2**20 if tm is not None else None, '.0f')} MiB; "
+          f"calibration source {w['source_hash']}; paper model {w['paper_s']:.1f} s"
           + (f" — FAILED: {w['paper_error']}" if w["paper_error"] else ""))
     tv = true_values(truth=truth)
+    print(f"  realised repeatability of this capture: {realised_sigma_um(cap=cap, truth=truth):.4f} µm (RMS over x, y of "
+          f"the {len(cap.images) - 1} moves' noise draws, relative to frame 0's; nominal σ {truth.stage.repeat_sigma_um} µm)")
     errs = print_full_params(full=cal.full, truth_v=tv)
     if paper is not None:
         print_paper_params(paper=paper, truth_v=tv, truth=truth)
@@ -426,7 +489,8 @@ def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
                                   features_s_per_frame=t["features_s"] / len(cap.images))
     print_registration(reg)
     return {"summary": {"preset": preset, "plan": plan_name, "stats": stats, "errs": errs, "wall_s": w["wall_s"],
-                        "rss_mib": w["rss_after_kb"] / 1024, "full": cal.full, "truth": tv},
+                        "rss_mib": w["rss_after_kb"] / 1024, "hwm_mib": w["hwm_after_kb"] / 1024, "full": cal.full,
+                        "truth": tv},
             "keep": {"cap": cap, "cal": cal, "nominal": rig.nominal_um_per_px, "pitch": pitch, "preset": preset}}
 
 
@@ -563,7 +627,9 @@ def print_summary(summary: list) -> None:
     for s in summary:
         tag = f"{s['preset']}/{s['plan']}"
         row("one calibration < 30 s", tag, f"{s['wall_s']:.1f} s", s["wall_s"] < 30)
-        row("one calibration < 1.5 GB peak (ru_maxrss)", tag, f"{s['rss_mib']:.0f} MiB", s["rss_mib"] * 2**20 < 1.5e9)
+        peak = max(s["hwm_mib"], s["rss_mib"])
+        row("one calibration < 1.5 GB peak (VmHWM, ru_maxrss)", tag, f"{s['hwm_mib']:.0f}, {s['rss_mib']:.0f} MiB",
+            peak * 2**20 < 1.5e9)
 
 
 if __name__ == "__main__":

@@ -98,7 +98,6 @@ class CaptureSequenceCreate(BaseModel):
     moves_per_leg: int = Field(default=10, ge=1, le=100)
     columns: int = Field(default=5, ge=1, le=50)
     rows: int = Field(default=4, ge=1, le=50)
-    cycles: int = Field(default=5, ge=1, le=50)
     takeup_um: float = Field(default=100.0, ge=0)
 
 

@@ -6,17 +6,28 @@ import numpy as np
 
 
 def plan_pairs(*, positions_um: np.ndarray, J0: np.ndarray, width_px: int, height_px: int,
-               min_overlap: float = 0.1) -> list[tuple[int, int, np.ndarray]]:
-    """Return (i, j, predicted shift u_j − u_i in px) for every pair whose predicted overlap ≥ min_overlap."""
-    pairs = []
+               min_overlap: float = 0.1, max_partners: int = 6) -> list[tuple[int, int, np.ndarray]]:
+    """Return (i, j, predicted shift u_j − u_i in px) for pairs whose predicted overlap ≥ min_overlap.
+
+    Largest overlaps first, and a pair only while one of its frames has fewer than max_partners: a plan
+    that revisits positions would otherwise give hundreds of near-duplicate pairs.
+    """
+    candidates = []
     n = len(positions_um)
     for i in range(n):
         for j in range(i + 1, n):
             shift = J0 @ (positions_um[j] - positions_um[i])
             overlap = max(0.0, width_px - abs(shift[0])) * max(0.0, height_px - abs(shift[1]))
             if overlap >= min_overlap * width_px * height_px:
-                pairs.append((i, j, shift))
-    return pairs
+                candidates.append((overlap, i, j, shift))
+    partners = np.zeros(n, dtype=int)
+    pairs = []
+    for _overlap, i, j, shift in sorted(candidates, key=lambda c: -c[0]):
+        if min(partners[i], partners[j]) < max_partners:
+            pairs.append((i, j, shift))
+            partners[i] += 1
+            partners[j] += 1
+    return sorted(pairs, key=lambda p: (p[0], p[1]))
 
 
 def estimate_flat_field(*, images: list[np.ndarray], step_px: int = 4) -> np.ndarray:
@@ -39,7 +50,7 @@ def normalise_frame(*, image: np.ndarray, flat: np.ndarray) -> np.ndarray:
 
 
 def track_correspondences(*, image_a: np.ndarray, image_b: np.ndarray, shift_px: np.ndarray,
-                          max_points: int = 200, win_px: int = 21, margin_px: int = 24,
+                          max_points: int = 120, win_px: int = 21, margin_px: int = 24,
                           fb_tol_px: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Track corners of frame a's overlap into frame b; keep tracks that come back within fb_tol_px."""
     height, width = image_a.shape

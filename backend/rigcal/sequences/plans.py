@@ -91,20 +91,29 @@ def make_serpentine_plan(*, x0_um: float, y0_um: float, step_x_um: float, step_y
     return CapturePlan("serpentine", tuple(steps), step_x_um, step_y_um)
 
 
-def make_reversal_plan(*, x0_um: float, y0_um: float, step_x_um: float, step_y_um: float,
-                       cycles: int = 5, takeup_um: float = 100.0) -> CapturePlan:
-    """A plan for the full model: per axis `cycles` of (+,+,−,−), so every cycle reverses twice.
+# Runs of the reversal plan: alternating +, −, +, −, + with unequal lengths (20 moves per axis).
+REVERSAL_RUNS = (4, 3, 5, 4, 4)
 
-    Each reversal shows the backlash again and each run of two moves measures both directions' scale,
-    with the same 41 frames as the paper's plan at cycles = 5.
+
+def make_reversal_plan(*, x0_um: float, y0_um: float, step_x_um: float, step_y_um: float,
+                       runs: tuple[int, ...] = REVERSAL_RUNS, takeup_um: float = 100.0) -> CapturePlan:
+    """A plan for the full model: per axis, runs of moves that alternate in direction.
+
+    Every run after the first starts with a reversal, so the backlash is seen four times per axis instead
+    of once; each run continues in the same direction, so each direction's scale is measured over several
+    steps, apart from the reversal; unequal run lengths keep the two from being confounded. 41 frames,
+    like the paper's plan.
     """
     _check_steps(step_x_um, step_y_um)
+    if not runs or min(runs) < 1:
+        raise ValidationError("every run needs at least one move", field="runs")
     steps = _start_steps(x0_um=x0_um, y0_um=y0_um, takeup_um=takeup_um)
     x, y = x0_um, y0_um
     for axis in ("x", "y"):
-        for cycle in range(cycles):
-            for sign in (1, 1, -1, -1):
+        for r, length in enumerate(runs):
+            sign = 1 if r % 2 == 0 else -1
+            for k in range(length):
                 x += sign * step_x_um if axis == "x" else 0.0
                 y += sign * step_y_um if axis == "y" else 0.0
-                steps.append(PlanStep(x, y, True, f"{axis}{'+' if sign > 0 else '-'} c{cycle}"))
+                steps.append(PlanStep(x, y, True, f"{axis}{'+' if sign > 0 else '-'} run {r + 1} #{k + 1}"))
     return CapturePlan("reversal", tuple(steps), step_x_um, step_y_um)

@@ -1,4 +1,5 @@
-"""SQLAlchemy 2 models: rigs, captures and frames, sweeps and points, jobs, coefficient sets, validation runs."""
+"""SQLAlchemy 2 models: rigs, captures and frames, sweeps and points, orthogonality results, jobs, coefficient sets,
+validation runs."""
 
 from datetime import datetime, timezone
 
@@ -85,6 +86,7 @@ class SweepRecord(Base):
     rig_id: Mapped[str | None] = mapped_column(ForeignKey("rigs.id"), nullable=True)
     job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
     source: Mapped[str] = mapped_column(String(40))
+    status: Mapped[str] = mapped_column(String(20), default="complete", server_default="complete")
     meta: Mapped[dict] = mapped_column(JSON, default=dict)
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
@@ -108,6 +110,22 @@ class SweepPointRecord(Base):
     w_um: Mapped[float] = mapped_column(Float)
 
     sweep: Mapped[SweepRecord] = relationship(back_populates="points")
+
+
+class OrthogonalityResultRecord(Base):
+    """One orthogonality analysis of a sweep: the parameters it ran with and the whole result."""
+
+    __tablename__ = "orthogonality_results"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    sweep_id: Mapped[int] = mapped_column(ForeignKey("sweeps.id"), index=True)
+    job_id: Mapped[str | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
+    method: Mapped[str] = mapped_column(String(20))
+    threshold_deg: Mapped[float] = mapped_column(Float)
+    params: Mapped[dict] = mapped_column(JSON, default=dict)
+    result: Mapped[dict] = mapped_column(JSON, default=dict)
+    software_version: Mapped[str] = mapped_column(String(40))
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
 
 class JobRecord(Base):

@@ -62,7 +62,7 @@ class CaptureProcedure(Procedure):
 
 def start_capture_sequence(*, rig, runner, plan: str, x0_um: float | None, y0_um: float | None,
                            step_x_um: float | None, step_y_um: float | None, moves_per_leg: int,
-                           columns: int, rows: int, cycles: int, takeup_um: float) -> str:
+                           columns: int, rows: int, takeup_um: float) -> str:
     """Build the plan (default: start here, step half the field of view), check it, start the job."""
     if rig.camera is None:
         raise DeviceStateError(f"rig {rig.id!r} has no camera", field="rig_id")
@@ -82,7 +82,7 @@ def start_capture_sequence(*, rig, runner, plan: str, x0_um: float | None, y0_um
     elif plan == "serpentine":
         capture_plan = make_serpentine_plan(columns=columns, rows=rows, **common)
     else:
-        capture_plan = make_reversal_plan(cycles=cycles, **common)
+        capture_plan = make_reversal_plan(**common)
     meta = {"format": "rigcal.capture/1", "kind": "grid", "plan": capture_plan.name, "ruler_pitch_um": 50.0,
             "image_width": width_px, "image_height": height_px, "step_x_um": step_x_um,
             "step_y_um": step_y_um, "nominal_um_per_px": nominal, "objective": rig.objective,

@@ -1,0 +1,84 @@
+"""Laser sweeps (upload, list, read, run on a rig) and orthogonality (analysis job, result, transform, simulate)."""
+
+from fastapi import APIRouter, Depends, File, Request, Response, UploadFile
+from fastapi.routing import APIRoute
+
+from rigcal.api.deps import AppState, get_rig, get_state
+from rigcal.api.schemas import ErrorRead, JobCreatedRead
+from rigcal.api.schemas_ortho import (OrthogonalityCreate, OrthogonalityRead, RigSweepCreate, SimulateCreate,
+                                      SimulateRead, SweepCreatedRead, SweepListItemRead, SweepRead, TransformCreate,
+                                      TransformRead)
+from rigcal.devices.registry import Rig
+from rigcal.jobs.orthogonality import (read_orthogonality, simulate_mounting_errors, start_orthogonality,
+                                       transform_point)
+from rigcal.jobs.procedures.sweep import start_rig_sweep
+from rigcal.jobs.sweeps import check_sweep_upload_size, import_sweep_csv, list_sweeps, read_sweep, read_sweep_upload
+
+
+class SweepUploadRoute(APIRoute):
+    """Refuse an over-long multipart upload (413) from its Content-Length, before the body is read."""
+
+    def get_route_handler(self):
+        handler = super().get_route_handler()
+
+        async def limited(request: Request) -> Response:
+            if request.method == "POST" and request.headers.get("content-type", "").startswith("multipart/"):
+                check_sweep_upload_size(content_length=request.headers.get("content-length"))
+            return await handler(request)
+
+        return limited
+
+
+router = APIRouter(tags=["orthogonality"], route_class=SweepUploadRoute)
+ERRORS = {404: {"model": ErrorRead}, 409: {"model": ErrorRead}, 413: {"model": ErrorRead},
+          422: {"model": ErrorRead}}
+
+
+@router.post("/sweeps", status_code=201, response_model=SweepCreatedRead, responses=ERRORS)
+def create_sweep(file: UploadFile = File(description="laser sweep CSV: axis,x_um,y_um,z_um,u_um,v_um,w_um"),
+                 state: AppState = Depends(get_state)) -> dict:
+    """Upload a laser sweep CSV; a bad row is a 422 naming the file, line and column, and nothing is stored."""
+    data = read_sweep_upload(fileobj=file.file, filename=file.filename or "upload")
+    return import_sweep_csv(sessions=state.sessions, data=data, filename=file.filename or "upload")
+
+
+@router.get("/sweeps", response_model=list[SweepListItemRead])
+def read_sweeps(state: AppState = Depends(get_state)) -> list[dict]:
+    """Every sweep, oldest first, with its number of points."""
+    return list_sweeps(sessions=state.sessions)
+
+
+@router.get("/sweeps/{sweep_id}", response_model=SweepRead, responses=ERRORS)
+def read_one_sweep(sweep_id: int, state: AppState = Depends(get_state)) -> dict:
+    """One sweep: meta, status (complete, partial, running) and every point in µm."""
+    return read_sweep(sessions=state.sessions, sweep_id=sweep_id)
+
+
+@router.post("/rigs/{rig_id}/sweeps", status_code=202, response_model=JobCreatedRead, responses=ERRORS)
+def create_rig_sweep(body: RigSweepCreate, rig: Rig = Depends(get_rig), state: AppState = Depends(get_state)) -> dict:
+    """Sweep X, then Y, then Z about the current position, reading sensors A, B, C; the result holds sweep_id."""
+    return {"job_id": start_rig_sweep(rig=rig, runner=state.runner, **body.model_dump())}
+
+
+@router.post("/orthogonality", status_code=202, response_model=JobCreatedRead, responses=ERRORS)
+def create_orthogonality(body: OrthogonalityCreate, state: AppState = Depends(get_state)) -> dict:
+    """Fit the three axes' lines and angles; the job's result holds the stored result's id and the analysis."""
+    return {"job_id": start_orthogonality(runner=state.runner, sessions=state.sessions, **body.model_dump())}
+
+
+@router.post("/orthogonality/simulate", response_model=SimulateRead, responses=ERRORS)
+def create_simulation(body: SimulateCreate) -> dict:
+    """The §4.2 mounting simulation: measured against true angles for the given mounting errors, at once."""
+    return simulate_mounting_errors(**body.model_dump())
+
+
+@router.get("/orthogonality/{result_id}", response_model=OrthogonalityRead, responses=ERRORS)
+def read_result(result_id: int, state: AppState = Depends(get_state)) -> dict:
+    """A stored result: angles with uncertainties and intervals, verdict, straightness, per-point σ and η."""
+    return read_orthogonality(sessions=state.sessions, result_id=result_id)
+
+
+@router.post("/orthogonality/{result_id}/transform", response_model=TransformRead, responses=ERRORS)
+def create_transform(result_id: int, body: TransformCreate, state: AppState = Depends(get_state)) -> dict:
+    """Map a point between the orthogonal frame and stage coordinates, with both methods' answers."""
+    return transform_point(sessions=state.sessions, result_id=result_id, **body.model_dump())

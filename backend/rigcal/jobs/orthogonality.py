@@ -1,0 +1,153 @@
+"""Orthogonality (paper 001): the analysis job, its stored results, point transforms, the mounting simulation."""
+
+import re
+
+import numpy as np
+
+from rigcal import __version__
+from rigcal.calibration.ortho_analysis import analyze_sweep
+from rigcal.calibration.ortho_simulation import simulate_mounting
+from rigcal.calibration.ortho_transform import exact_transform, method_transform
+from rigcal.errors import ConflictError, ValidationError
+from rigcal.jobs.procedure import JobContext, Procedure
+from rigcal.jobs.sweeps import load_sweep_arrays
+from rigcal.storage import ortho_repo, sweeps_repo
+from rigcal.storage.sweep_csv import AXES, MIN_POINTS_PER_AXIS
+
+TRANSFORMS = {"paper": method_transform, "exact": exact_transform}
+SIMULATE_FIELDS = ("gauge_block_mm", "standoff_mm", "block_rotation_deg", "sensor_direction_angles_deg",
+                   "trajectory_direction_angles_deg", "points_per_axis", "rotation_order", "reading")
+ANALYSIS_FIELDS = ("threshold_deg", "gross_threshold_um", "method", "bootstrap", "seed", "encoder_um",
+                   "readings_um", "axis")
+
+
+def translate_value_error(*, exc: ValueError, fields: tuple[str, ...], default: str) -> ValidationError:
+    """Turn a ValueError of the maths into a 422 naming the field it names (the longest match), else `default`."""
+    field = getattr(exc, "field", None)
+    if field is None:
+        named = [f for f in fields if re.search(rf"\b{re.escape(f)}\b", str(exc))]
+        field = max(named, key=len) if named else default
+    return ValidationError(str(exc), field=field)
+
+
+def to_plain(value):
+    """Return JSON-ready data: numpy scalars and arrays as Python values, non-finite floats as None."""
+    if isinstance(value, dict):
+        return {str(k): to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [to_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def _check_sweep_ready(*, sessions, sweep_id: int) -> None:
+    sweep = sweeps_repo.get_sweep(sessions=sessions, sweep_id=sweep_id)
+    if sweep.status == "running":
+        raise ConflictError(f"sweep {sweep_id} is still being recorded (job {sweep.job_id})", field="sweep_id")
+    for axis in AXES:
+        count = sum(p.axis == axis for p in sweep.points)
+        if count < MIN_POINTS_PER_AXIS:
+            raise ValidationError(f"sweep {sweep_id} ({sweep.status}) has {count} point(s) along {axis}; each axis "
+                                  f"needs at least {MIN_POINTS_PER_AXIS}", field="sweep_id")
+
+
+class OrthogonalityProcedure(Procedure):
+    """Step 0 loads the sweep, step 1 fits the lines and angles, step 2 stores the result."""
+
+    kind = "orthogonality"
+
+    def __init__(self, *, sessions, sweep_id: int, params: dict) -> None:
+        self._sessions = sessions
+        self.sweep_id = sweep_id
+        self.params = params
+        self.result_id: int | None = None
+        self._analysis: dict | None = None
+
+    def check(self, rig) -> None:
+        """The sweep must exist, be finished and hold enough points along each axis."""
+        _check_sweep_ready(sessions=self._sessions, sweep_id=self.sweep_id)
+
+    def setup(self, ctx: JobContext) -> int:
+        return 3
+
+    def step(self, ctx: JobContext, index: int) -> str:
+        return [self._load, self._analyze, self._store][index](ctx)
+
+    def _load(self, ctx: JobContext) -> str:
+        self._axis, self._encoder_um, self._readings_um = load_sweep_arrays(sessions=ctx.sessions,
+                                                                            sweep_id=self.sweep_id)
+        return f"loaded {len(self._axis)} points"
+
+    def _analyze(self, ctx: JobContext) -> str:
+        try:
+            analysis = analyze_sweep(axis=self._axis, encoder_um=self._encoder_um, readings_um=self._readings_um,
+                                     **self.params)
+        except ValueError as exc:
+            raise translate_value_error(exc=exc, fields=ANALYSIS_FIELDS, default="sweep_id") from None
+        self._analysis = to_plain(analysis.to_dict())
+        return "lines and angles fitted"
+
+    def _store(self, ctx: JobContext) -> str:
+        record = ortho_repo.create_result(
+            sessions=ctx.sessions, sweep_id=self.sweep_id, job_id=ctx.job_id, method=self.params["method"],
+            threshold_deg=self.params["threshold_deg"], params=self.params, result=self._analysis,
+            software_version=__version__)
+        self.result_id = record.id
+        return f"stored orthogonality result {record.id}"
+
+    def result(self, ctx: JobContext) -> dict:
+        return {**(self._analysis or {}), "id": self.result_id, "sweep_id": self.sweep_id}
+
+
+def start_orthogonality(*, runner, sessions, sweep_id: int, threshold_deg: float, method: str,
+                        gross_threshold_um: float, bootstrap: int, seed: int) -> str:
+    """Check the sweep and start the analysis job; return its id."""
+    params = {"threshold_deg": threshold_deg, "method": method, "gross_threshold_um": gross_threshold_um,
+              "bootstrap": bootstrap, "seed": seed}
+    procedure = OrthogonalityProcedure(sessions=sessions, sweep_id=sweep_id, params=params)
+    return runner.submit(procedure=procedure, plan={"sweep_id": sweep_id, **params}).id
+
+
+def read_orthogonality(*, sessions, result_id: int) -> dict:
+    """One stored result: the whole analysis with its id, sweep, job, parameters and provenance."""
+    record = ortho_repo.get_result(sessions=sessions, result_id=result_id)
+    return {**record.result, "id": record.id, "sweep_id": record.sweep_id, "job_id": record.job_id,
+            "params": record.params, "software_version": record.software_version, "created_at": record.created_at}
+
+
+def _directions_of(*, record) -> np.ndarray:
+    """Return the fitted X, Y, Z direction units (3×3, rows) of the result's own fit method."""
+    fit = record.result["fits"][record.method]
+    return np.array([fit["directions"][axis.lower()] for axis in AXES], dtype=float)
+
+
+def transform_point(*, sessions, result_id: int, x_um: float, y_um: float, z_um: float, method: str,
+                    inverse: bool) -> dict:
+    """Map a point with the paper's Method() and the exact inverse of the axis matrix; answer with `method`'s."""
+    record = ortho_repo.get_result(sessions=sessions, result_id=result_id)
+    directions = _directions_of(record=record)
+    point_um = np.array([x_um, y_um, z_um], dtype=float)
+    answers = {}
+    for name, transform in TRANSFORMS.items():
+        try:
+            out = np.asarray(transform(directions=directions, point_um=point_um, inverse=inverse), dtype=float)
+        except ValueError as exc:
+            raise translate_value_error(exc=exc, fields=("x_um", "y_um", "z_um", "inverse"), default="id") from None
+        answers[name] = {"x_um": float(out[0]), "y_um": float(out[1]), "z_um": float(out[2])}
+    chosen = answers[method]
+    gap_um = float(np.linalg.norm([answers["paper"][k] - answers["exact"][k] for k in ("x_um", "y_um", "z_um")]))
+    frames = ("stage", "orthogonal") if inverse else ("orthogonal", "stage")
+    return {"id": result_id, "method": method, "inverse": inverse, "from_frame": frames[0], "to_frame": frames[1],
+            "input": {"x_um": x_um, "y_um": y_um, "z_um": z_um}, **chosen, "paper": answers["paper"],
+            "exact": answers["exact"], "paper_minus_exact_um": gap_um}
+
+
+def simulate_mounting_errors(**body) -> dict:
+    """The §4.2 mounting simulation, answered at once; a ValueError becomes a 422 naming its field."""
+    try:
+        return to_plain(simulate_mounting(**body))
+    except ValueError as exc:
+        raise translate_value_error(exc=exc, fields=SIMULATE_FIELDS, default="body") from None
