@@ -68,10 +68,14 @@ def _vm_hwm_kb() -> int | None:
     return None
 
 
+GRID_SOURCES = ("grid_pipeline", "full_fit", "full_model", "stage_model", "radial", "overlaps", "sift", "lines",
+                "paper_model", "paper_distortion", "homography")
+
+
 def calibration_source_hash() -> str:
-    """Return a short hash of the calibration package's sources (the code under test may change between runs)."""
+    """Return a short hash of the grid calibration's sources (the code under test may change between runs)."""
     h = hashlib.sha256()
-    for path in sorted((ROOT / "backend" / "rigcal" / "calibration").glob("*.py")):
+    for path in sorted(ROOT / "backend" / "rigcal" / "calibration" / f"{name}.py" for name in GRID_SOURCES):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:10]
@@ -281,7 +285,7 @@ def print_trials(stats: dict) -> None:
 
 # ----------------------------------------------------------------------------------------------- registration
 
-def registration_comparison(*, cap, cal, optics, features_s_per_frame: float) -> dict:
+def registration_comparison(*, cap, cal, optics, features_s_per_frame: float, pitch_um: float) -> dict:
     """Compare consecutive pairs' shifts: pipeline tracks, its SIFT registration, cv2.phaseCorrelate."""
     n = len(cap.images)
     by_pair = {(p.i, p.j): p for p in cal.pairs}
@@ -338,12 +342,16 @@ def registration_comparison(*, cap, cal, optics, features_s_per_frame: float) ->
 
     pc_d = np.asarray(e_pc_d)
     pc_ok = pc_d[np.linalg.norm(pc_d, axis=1) <= 2.0]
+    pcu_d = np.asarray(e_pcu_d)
     out = {"pairs": n - 1, "missing": missing, "track_mean": rms(e_track_mean), "track_each": rms(np.vstack(e_track_all)),
            "sift_ideal": rms(e_sift_i), "sift_dist": rms(e_sift_d), "pc_ideal": rms(e_pc_i), "pc_dist": rms(e_pc_d),
            "pc_dist_ok": rms(pc_ok), "pc_gross": gross(e_pc_d), "sift_gross": gross(e_sift_d),
            "pcu_ideal": rms(e_pcu_i), "pcu_dist": rms(e_pcu_d), "pcu_gross": gross(e_pcu_d),
+           "pcu_dist_ok": rms(pcu_d[np.linalg.norm(pcu_d, axis=1) <= 2.0]),
+           "pcu_gross_px": [round(float(v), 1) for v in np.linalg.norm(pcu_d, axis=1) if v > 2.0],
            "t_feat": features_s_per_frame, "t_reg": float(np.median(t_reg)), "t_track": float(np.median(t_track)),
            "t_pc": float(np.median(t_pc))}
+    out["pitch_px"] = pitch_um / optics.um_per_px
     out["t_sift_pair"] = out["t_feat"] + out["t_reg"]
     out["t_pipe_pair"] = out["t_sift_pair"] + out["t_track"]
     return out
@@ -360,10 +368,13 @@ def print_registration(r: dict) -> None:
           f"overlap shift: {r['pc_dist']:.4f}; gross (>2 px): {r['pc_gross']}; RMS without the gross: "
           f"{r['pc_dist_ok']:.4f}")
     print(f"    cv2.phaseCorrelate unwrapped (± W, H branch nearest J0·Δcommand), vs J·ΔP: {r['pcu_ideal']:.4f}; vs the "
-          f"mean distorted overlap shift: {r['pcu_dist']:.4f}; gross (>2 px): {r['pcu_gross']}")
+          f"mean distorted overlap shift: {r['pcu_dist']:.4f}; gross (>2 px): {r['pcu_gross']}"
+          + (f" of |e| {r['pcu_gross_px']} px (ruler pitch {r['pitch_px']:.1f} px); RMS without the gross: "
+             f"{r['pcu_dist_ok']:.4f}" if r["pcu_gross"] else ""))
     print(f"    ratios of RMS error vs J·ΔP: phaseCorrelate (unwrapped)/tracks {r['pcu_ideal'] / r['track_mean']:.0f}×, "
           f"SIFT/tracks {r['sift_ideal'] / r['track_mean']:.0f}×; vs the overlap shift: phaseCorrelate (unwrapped)/SIFT "
-          f"{r['pcu_dist'] / r['sift_dist']:.2f}×")
+          f"{r['pcu_dist'] / r['sift_dist']:.2f}× (without its gross errors "
+          f"{r['pcu_dist_ok'] / r['sift_dist']:.2f}×)")
     print(f"    time per pair (median, this process): phaseCorrelate {1e3 * r['t_pc']:.1f} ms; SIFT = features "
           f"{1e3 * r['t_feat']:.0f} ms/frame (amortised, worker) + match {1e3 * r['t_reg']:.1f} ms = "
           f"{1e3 * r['t_sift_pair']:.0f} ms; pipeline = SIFT + tracks {1e3 * r['t_track']:.1f} ms = "
@@ -474,9 +485,12 @@ def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
           f"calibration source {w['source_hash']}; paper model {w['paper_s']:.1f} s"
           + (f" — FAILED: {w['paper_error']}" if w["paper_error"] else ""))
     tv = true_values(truth=truth)
-    print(f"  realised repeatability of this capture: {realised_sigma_um(cap=cap, truth=truth):.4f} µm (RMS over x, y of "
-          f"the {len(cap.images) - 1} moves' noise draws, relative to frame 0's; nominal σ {truth.stage.repeat_sigma_um} µm)")
+    realised = realised_sigma_um(cap=cap, truth=truth)
+    print(f"  realised repeatability of this capture: {realised:.4f} µm (RMS over x, y of the {len(cap.images) - 1} "
+          f"moves' noise draws, relative to frame 0's; nominal σ {truth.stage.repeat_sigma_um} µm)")
     errs = print_full_params(full=cal.full, truth_v=tv)
+    est, u_sig = cal.full.values["repeat_sigma_um"], cal.full.uncertainties["repeat_sigma_um"]
+    print(f"    repeat_sigma_um against the realised draws: error {est - realised:.4g} µm, z {(est - realised) / u_sig:.2f}")
     if paper is not None:
         print_paper_params(paper=paper, truth_v=tv, truth=truth)
     print(f"  click-to-centre: {args.trials} paired trials, clicks uniform in the central 90 %, start "
@@ -486,7 +500,7 @@ def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
     stats = summarise_trials(res)
     print_trials(stats)
     reg = registration_comparison(cap=cap, cal=cal, optics=truth.optics,
-                                  features_s_per_frame=t["features_s"] / len(cap.images))
+                                  features_s_per_frame=t["features_s"] / len(cap.images), pitch_um=pitch)
     print_registration(reg)
     return {"summary": {"preset": preset, "plan": plan_name, "stats": stats, "errs": errs, "wall_s": w["wall_s"],
                         "rss_mib": w["rss_after_kb"] / 1024, "hwm_mib": w["hwm_after_kb"] / 1024, "full": cal.full,
@@ -590,10 +604,10 @@ def monte_carlo(*, preset: str, n: int, seed: int, workdir: Path) -> None:
 
 def print_summary(summary: list) -> None:
     print("\n=== summary: the issue's targets " + "=" * 60)
-    print(f"  {'target':46s} {'capture':20s} {'measured':>22s}  verdict")
+    print(f"  {'target':50s} {'capture':20s} {'measured':>22s}  verdict")
 
     def row(target, tag, measured, ok):
-        print(f"  {target:46s} {tag:20s} {measured:>22s}  {'PASS' if ok else 'MISS'}")
+        print(f"  {target:50s} {tag:20s} {measured:>22s}  {'PASS' if ok else 'MISS'}")
 
     for s in summary:
         tag = f"{s['preset']}/{s['plan']}"

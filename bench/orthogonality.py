@@ -59,17 +59,17 @@ def check_against_rig(truth) -> float:
 
 
 def run_chunk(args) -> np.ndarray:
-    """Analyse a chunk of sweeps; return (n, 2 methods, 3 pairs, 3) of angle, u, lower/upper-hit flag."""
+    """Analyse a chunk of sweeps; return (n, 2 methods, 3 pairs, 4): angle, u, lower 95 % bound, removed share."""
     labels, enc, readings = args
-    out = np.empty((len(readings), 2, 3, 3))
+    out = np.empty((len(readings), 2, 3, 4))
     for n, rd in enumerate(readings):
         res = analyze_sweep(axis=labels, encoder_um=enc, readings_um=rd)
         for m, name in enumerate(("robust", "paper")):
             pairs = res.fit_pairs[name]
+            removed = np.mean(np.concatenate([~fit.kept for fit in res.fits[name]]))
             for p, key in enumerate(KEYS):
-                out[n, m, p] = (pairs[key]["angle_deg"], pairs[key]["u_deg"], 0.0)
-                lo, hi = pairs[key]["ci95_deg"]
-                out[n, m, p, 2] = lo  # stored to test coverage below; hi = 2θ − lo (symmetric interval)
+                # The interval is symmetric (θ ± k·u), so its lower bound is enough: upper = 2θ − lower.
+                out[n, m, p] = (pairs[key]["angle_deg"], pairs[key]["u_deg"], pairs[key]["ci95_deg"][0], removed)
     return out
 
 
@@ -91,14 +91,14 @@ def stats_of(*, true: dict, results: np.ndarray, method: int) -> dict:
         angle, u, lo = results[:, method, p, 0], results[:, method, p, 1], results[:, method, p, 2]
         err = angle - true[key]
         hi = 2 * angle - lo
-        out[key] = {"bias": err.mean(), "sd": err.std(ddof=1), "u": u.mean(), "cover": np.mean((lo <= true[key])
-                                                                                             & (true[key] <= hi)),
-                    "err": err}
+        out[key] = {"bias": err.mean(), "sd": err.std(ddof=1), "u": u.mean(),
+                    "cover": np.mean((lo <= true[key]) & (true[key] <= hi)), "err": err,
+                    "removed": results[:, method, p, 3].mean()}
         out[key]["ratio"] = out[key]["u"] / out[key]["sd"]
     return out
 
 
-def verdict(ok: bool) -> str:
+def mark(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
 
@@ -152,20 +152,24 @@ def main() -> None:
           f"[{np.percentile(rms18, 2.5):.4f}, {np.percentile(rms18, 97.5):.4f}]")
     print(f"{'max over a set of 18, median [95%]':<34} {np.median(max18):9.4f}   "
           f"[{np.percentile(max18, 2.5):.4f}, {np.percentile(max18, 97.5):.4f}]")
+    paper_se = PAPER_TABLE4_ERRORS_DEG.std(ddof=1) / math.sqrt(PAPER_TABLE4_ERRORS_DEG.size)
+    print(f"{'points removed per sweep':<34} {np.mean([t[2]['xy']['removed'] for t in table]):9.2%} "
+          f"{np.mean([t[3]['xy']['removed'] for t in table]):13.2%}")
     print(f"noise floor √(mean u²) = {floor:.4f}°; the paper's 18 errors have mean {PAPER_TABLE4_ERRORS_DEG.mean():+.4f}°"
-          f" = {PAPER_TABLE4_ERRORS_DEG.mean() / (paper_rms / math.sqrt(18)):+.1f} × their own standard error")
+          f" = {PAPER_TABLE4_ERRORS_DEG.mean() / paper_se:+.1f} × their standard error (sd "
+          f"{PAPER_TABLE4_ERRORS_DEG.std(ddof=1):.4f}°): a systematic error, not noise")
     print()
     ratios = [t[2][k]["ratio"] for t in table for k in KEYS]
     covers = [t[2][k]["cover"] for t in table for k in KEYS]
     biases = [abs(t[2][k]["bias"]) for t in table for k in KEYS]
     rms = math.sqrt(np.mean(errs ** 2))
     print("targets (robust fit, every angle and pair):")
-    print(f"  {verdict(all(abs(r - 1) <= 0.10 for r in ratios))}  reported u within 10 % of the spread: "
+    print(f"  {mark(all(abs(r - 1) <= 0.10 for r in ratios))}  reported u within 10 % of the spread: "
           f"u/sd in [{min(ratios):.3f}, {max(ratios):.3f}]")
-    print(f"  {verdict(all(0.93 <= c <= 0.97 for c in covers))}  95 % coverage in [93 %, 97 %]: "
+    print(f"  {mark(all(0.93 <= c <= 0.97 for c in covers))}  95 % coverage in [93 %, 97 %]: "
           f"[{min(covers):.1%}, {max(covers):.1%}]")
-    print(f"  {verdict(max(biases) < 0.005)}  |bias| < 0.005°: max {max(biases):.4f}°")
-    print(f"  {verdict(abs(rms / floor - 1) <= 0.10 and rms <= 0.6 * paper_rms)}  RMS at the noise floor, about half "
+    print(f"  {mark(max(biases) < 0.005)}  |bias| < 0.005°: max {max(biases):.4f}°")
+    print(f"  {mark(abs(rms / floor - 1) <= 0.10 and rms <= 0.6 * paper_rms)}  RMS at the noise floor, about half "
           f"the paper's: {rms:.4f}° = {rms / floor:.3f} × floor = {rms / paper_rms:.2f} × paper's {paper_rms:.3f}°")
     print(f"\n{time.perf_counter() - t0:.1f} s")
 

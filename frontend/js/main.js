@@ -1,5 +1,5 @@
-// Entry point: header (name, version, health), the rig selector, the tab bar, and the Rig, Capture and
-// Calibration views.
+// Entry point: header (name, version, health), the rig selector, the tab bar, and the Rig, Capture,
+// Calibration and Orthogonality views.
 
 import { getHealth, listRigs } from "./api/client.js";
 import { byId, el } from "./lib/dom.js";
@@ -8,6 +8,7 @@ import { startPoller } from "./lib/poller.js";
 import { bindTabs } from "./lib/tabs.js";
 import { initCalibrationView, setCalibrationTabActive } from "./views/calibrationView.js";
 import { initCaptureView, setCaptureTabActive } from "./views/captureView.js";
+import { initOrthogonalityView, setOrthogonalityTabActive } from "./views/orthoView.js";
 import { initRigView, selectRig, setRigTabActive } from "./views/rigView.js";
 
 const HEALTH_INTERVAL_MS = 5000;
@@ -53,10 +54,13 @@ async function main() {
   // The rig chosen on the Rig tab is the one a capture runs on.
   initCaptureView({ getRigId: () => byId("rig-select").value || null });
   initCalibrationView();
+  // Sweeps pick their own three-axis rig (the Rig tab's may be the two-axis one).
+  initOrthogonalityView();
   bindTabs((name) => {
     setRigTabActive(name === "rig");
     setCaptureTabActive(name === "capture");
     setCalibrationTabActive(name === "calibration");
+    setOrthogonalityTabActive(name === "orthogonality");
   });
   try {
     const rigs = await listRigs();

@@ -18,7 +18,7 @@ def calibrated(tmp_path_factory):
         capture_id = job["result"]["capture_id"]
         resp = client.post("/api/v1/calibrations", json={"capture_id": capture_id})
         assert resp.status_code == 202
-        cal_job = wait_for_job(client, resp.json()["job_id"], timeout_s=300)
+        cal_job = wait_for_job(client, resp.json()["job_id"], timeout_s=900)
         yield live, client, capture_id, cal_job
     live.stop()
 

@@ -196,6 +196,9 @@ def test_a_cancelled_sweep_keeps_its_points_as_a_partial_sweep(tmp_path):
             deadline = time.monotonic() + 30
             while client.get(f"/api/v1/jobs/{job_id}").json()["progress"] < 0.1 and time.monotonic() < deadline:
                 time.sleep(0.02)
+            running = client.get(f"/api/v1/jobs/{job_id}").json()["result"]["sweep_id"]
+            resp = client.post(ORTHO, json={"sweep_id": running})
+            assert resp.status_code == 409 and resp.json()["error"]["field"] == "sweep_id", "still being recorded"
             assert client.post(f"/api/v1/jobs/{job_id}/cancel").status_code == 200
             job = wait_for_job(client, job_id)
             assert job["state"] == "cancelled" and job["finish_reason"] == "cancel_requested"
@@ -299,3 +302,26 @@ def test_openapi_documents_the_sweep_and_orthogonality_routes(live):
     for path in (SWEEPS, f"{SWEEPS}/{{sweep_id}}", "/api/v1/rigs/{rig_id}/sweeps", ORTHO, f"{ORTHO}/simulate",
                  f"{ORTHO}/{{result_id}}", f"{ORTHO}/{{result_id}}/transform"):
         assert path in paths, path
+
+
+def test_a_sweep_the_maths_refuses_fails_its_job_with_the_field(live, csv_text):
+    _, client = live
+    def skew(line: str) -> str:  # the Y rows also travel along x: not one axis at a time
+        axis, _, y_um, rest = line.split(",", 3)
+        return ",".join((axis, y_um, y_um, rest)) if axis == "Y" else line
+
+    sweep_id = upload(client, "\n".join(map(skew, csv_text.splitlines())) + "\n").json()["id"]
+    job = wait_for_job(client, client.post(ORTHO, json={"sweep_id": sweep_id}).json()["job_id"])
+    assert job["state"] == "failed" and job["finish_reason"] == "invalid_input"
+    assert job["error"]["field"] == "encoder_um" and "one axis at a time" in job["error"]["message"]
+
+
+def test_a_stored_result_keeps_the_whole_analysis(live, csv_text):
+    _, client = live
+    result = analyze(client, upload(client, csv_text).json()["id"], bootstrap=50, seed=3)
+    stored = client.get(f"{ORTHO}/{result['id']}").json()
+    assert {k: v for k, v in stored.items() if k in result} == result
+    assert set(stored["fits"]) == {"paper", "robust"} and set(stored["fits"]["robust"]["directions"]) == {"x", "y", "z"}
+    assert stored["params"] == {"threshold_deg": 0.1, "method": "robust", "gross_threshold_um": 20.0,
+                                "bootstrap": 50, "seed": 3}
+    assert stored["bootstrap"] is not None and stored["job_id"] and stored["software_version"]

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from rigcal.calibration.ortho_analysis import analyze_sweep
+from rigcal.calibration.ortho_lines import fit_line_robust
 from rigcal.devices.simulated.gauge import (
     TABLE4_ANGLES_DEG, VirtualGaugeRig, gauge_truth_from_angles, simulate_sweep, true_angles_deg)
 
@@ -66,20 +67,44 @@ def test_synthetic_angles_within_their_uncertainty(case):
 
 
 def test_uncertainty_is_honest_over_many_sweeps():
-    """300 sweeps: the reported u matches the spread of the errors, and the 95 % intervals cover 95 %."""
+    """300 sweeps: the robust fit's u matches the spread of its errors and its 95 % intervals cover 95 %; the
+    paper's 0.02 mm filter, which drops good points and truncates the residuals, claims too small a u."""
     axes = axes_from_angles(88.1, 90.7, 86.9, rotation_deg=(2.0, 5.0, -4.0))
     labels, enc, rd = make_sweeps(axes=axes, n_sweeps=300, seed=11)
     want = pair_angles(axes)
-    err, u, hit = [], [], []
+    err, u, hit = {"robust": [], "paper": []}, {"robust": [], "paper": []}, {"robust": [], "paper": []}
     for readings in rd:
         res = analyze_sweep(axis=labels, encoder_um=enc, readings_um=readings)
-        err.append([res.angles_deg[k] - want[k] for k in KEYS])
-        u.append([res.uncertainty_deg[k] for k in KEYS])
-        hit.append([res.ci95_deg[k][0] <= want[k] <= res.ci95_deg[k][1] for k in KEYS])
-    err, u = np.array(err), np.array(u)
-    assert np.mean(u, axis=0) == pytest.approx(np.std(err, axis=0, ddof=1), rel=0.12)
-    assert 0.92 <= np.mean(hit) <= 0.98
-    assert np.all(np.abs(err.mean(axis=0)) < 3 * err.std(axis=0) / math.sqrt(len(err)))  # no bias
+        for name, pairs in res.fit_pairs.items():
+            err[name].append([pairs[k]["angle_deg"] - want[k] for k in KEYS])
+            u[name].append([pairs[k]["u_deg"] for k in KEYS])
+            hit[name].append([pairs[k]["ci95_deg"][0] <= want[k] <= pairs[k]["ci95_deg"][1] for k in KEYS])
+    e, uu = np.array(err["robust"]), np.array(u["robust"])
+    assert np.mean(uu, axis=0) == pytest.approx(np.std(e, axis=0, ddof=1), rel=0.12)
+    assert 0.92 <= np.mean(hit["robust"]) <= 0.98
+    assert np.all(np.abs(e.mean(axis=0)) < 3 * e.std(axis=0) / math.sqrt(len(e)))  # no bias
+    paper_ratio = np.mean(u["paper"]) / np.std(np.array(err["paper"]), ddof=1)
+    assert paper_ratio < 0.85 and np.mean(hit["paper"]) < 0.91
+
+
+def test_unequal_sensors_keep_their_points():
+    """Sensor A four times noisier than B and C: one isotropic cut per axis would drop A's good readings along
+    the X line; the per-sensor σ pooled over the three sweeps keeps them, and u stays honest (anisotropic Σ⊥)."""
+    axes = axes_from_angles(88.0, 91.0, 89.0)
+    sigma = np.array([20.0, 5.0, 5.0])
+    labels, enc, rd = make_sweeps(axes=axes, n_sweeps=120, sigma_um=sigma, seed=31)
+    want = pair_angles(axes)
+    removed, iso_removed, z, sig = [], [], [], []
+    for readings in rd:
+        res = analyze_sweep(axis=labels, encoder_um=enc, readings_um=readings)
+        removed.append(np.mean([p["removed"] for p in res.points]))
+        x = labels == "X"
+        iso_removed.append(np.mean(~fit_line_robust(points_um=readings[x], encoder_um=enc[x, 0]).kept))
+        z.append([(res.angles_deg[k] - want[k]) / res.uncertainty_deg[k] for k in KEYS])
+        sig.append([res.sensor_sigma_um[k] for k in "uvw"])
+    assert np.mean(removed) < 0.005 < 0.05 < np.mean(iso_removed)
+    assert np.allclose(np.mean(sig, axis=0), sigma, rtol=0.05)
+    assert np.std(z) == pytest.approx(1.0, abs=0.12)
 
 
 def test_table4_experiment_on_the_virtual_rig():
@@ -218,7 +243,7 @@ def test_to_dict_is_json_and_has_the_contract_keys():
     res = analyze_sweep(axis=list(labels), encoder_um=enc, readings_um=rd[0], bootstrap=50)
     d = json.loads(json.dumps(res.to_dict(), allow_nan=False))
     for key in ("angles_deg", "uncertainty_deg", "ci95_deg", "orthogonal", "threshold_deg", "squareness",
-                "straightness_um", "points", "eta_reference", "method", "fits"):
+                "straightness_um", "points", "eta_reference", "method", "fits", "sensor_sigma_um", "verdict"):
         assert key in d
     assert set(d["angles_deg"]) == set(KEYS) and len(d["ci95_deg"]["xy"]) == 2
     assert set(d["squareness"]["yz"]) >= {"deviation_deg", "urad", "arcsec", "um_per_m"}

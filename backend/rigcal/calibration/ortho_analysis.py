@@ -12,7 +12,7 @@ from rigcal.calibration.ortho_angles import (
     bootstrap_angles_deg, classify_orthogonality, compute_pair_angles, describe_squareness, summarise_bootstrap)
 from rigcal.calibration.ortho_common import (
     AXES, PAIRS, OrthoInputError, check_float_array, check_count, check_positive, compute_cross)
-from rigcal.calibration.ortho_lines import MIN_FIT_POINTS, fit_line_paper, fit_line_robust
+from rigcal.calibration.ortho_lines import MIN_FIT_POINTS, fit_line_paper, fit_line_robust, pool_sensor_sigma_um
 from rigcal.calibration.ortho_residuals import (
     compute_sigma_eta, compute_straightness, describe_eta_reference)
 from rigcal.calibration.ortho_result import OrthogonalityResult
@@ -23,6 +23,7 @@ MAX_BOOTSTRAP = 100_000
 # span on another axis means the sweep was not one axis at a time, and the fitted "line" would be a diagonal.
 CROSS_TRAVEL_FRACTION = 0.01
 PARALLEL_SIN = 1e-6
+MAX_POOL_ROUNDS = 4
 
 
 def _check_axis_labels(axis) -> np.ndarray:
@@ -53,6 +54,36 @@ def _split_axes(*, labels, encoder_um, readings_um) -> list[tuple[np.ndarray, np
                                       "a sweep moves one axis at a time", field="encoder_um")
         out.append((rows, readings_um[rows], enc[:, k]))
     return out
+
+
+def _residual_vectors(*, per_axis, fits) -> list[np.ndarray]:
+    """Return each axis's full residual vectors (perpendicular plus along the line against the encoder)."""
+    out = []
+    for (_, p, s), fit in zip(per_axis, fits):
+        perp, along = fit.compute_residuals_um(points_um=p, encoder_um=s)
+        out.append(perp + np.outer(along, fit.direction))
+    return out
+
+
+def _fit_robust(*, per_axis, seed: int) -> tuple[tuple, np.ndarray]:
+    """Return the robust fits and σ̂ per sensor: per-axis MSAC, then re-cuts with each sensor's pooled σ̂."""
+    fits = tuple(fit_line_robust(points_um=p, encoder_um=s, axis=AXES[k], rows=r, seed=seed)
+                 for k, (r, p, s) in enumerate(per_axis))
+    # The noise is the sensors': the same σ for u in the X, Y and Z sweeps. Pooled (75 values per sensor) it
+    # gives a steadier cut than one axis alone, and a noisier sensor keeps its points. The first, isotropic cut
+    # may have dropped some of that sensor's good points and pulled its lines towards the rest, so σ̂ and the
+    # cut are iterated together (a fixed point within 1 % in two or three rounds).
+    sigma = pool_sensor_sigma_um(residuals_um=_residual_vectors(per_axis=per_axis, fits=fits))
+    for _ in range(MAX_POOL_ROUNDS):
+        fits = tuple(fit_line_robust(points_um=p, encoder_um=s, axis=AXES[k], rows=r, sensor_sigma_um=sigma,
+                                     initial_keep=fit.kept)
+                     for k, ((r, p, s), fit) in enumerate(zip(per_axis, fits)))
+        new = pool_sensor_sigma_um(residuals_um=_residual_vectors(per_axis=per_axis, fits=fits))
+        done = np.all(np.abs(new - sigma) <= 0.01 * np.maximum(sigma, 1e-12))
+        sigma = new
+        if done:
+            break
+    return fits, sigma
 
 
 def _pairs_of(fits) -> dict:
@@ -103,10 +134,10 @@ def analyze_sweep(*, axis, encoder_um, readings_um, threshold_deg: float = 0.1, 
     seed = check_count(value=seed, field="seed", minimum=0)
 
     per_axis = _split_axes(labels=labels, encoder_um=encoder_um, readings_um=readings_um)
+    robust, sensor_sigma = _fit_robust(per_axis=per_axis, seed=seed)
     fits = {"paper": tuple(fit_line_paper(points_um=p, encoder_um=s, gross_threshold_um=gross_threshold_um,
                                           axis=AXES[k], rows=r) for k, (r, p, s) in enumerate(per_axis)),
-            "robust": tuple(fit_line_robust(points_um=p, encoder_um=s, axis=AXES[k], rows=r, seed=seed)
-                            for k, (r, p, s) in enumerate(per_axis))}
+            "robust": robust}
     fit_pairs = {name: _pairs_of(f) for name, f in fits.items()}
     fit_verdicts = {name: classify_orthogonality(pairs=p, threshold_deg=threshold_deg) for name, p in fit_pairs.items()}
     chosen = fits[method]
@@ -125,7 +156,8 @@ def analyze_sweep(*, axis, encoder_um, readings_um, threshold_deg: float = 0.1, 
         squareness={key: describe_squareness(angle_deg=pairs[key]["angle_deg"], u_deg=pairs[key]["u_deg"])
                     for key, _, _ in PAIRS},
         straightness_um=straightness, points=points, eta_reference=describe_eta_reference(), fits=fits,
-        fit_pairs=fit_pairs, fit_verdicts=fit_verdicts, bootstrap=boot)
+        fit_pairs=fit_pairs, fit_verdicts=fit_verdicts, bootstrap=boot,
+        sensor_sigma_um={key: float(v) for key, v in zip("uvw", sensor_sigma)})
 
 
 __all__ = ["METHODS", "OrthogonalityResult", "analyze_sweep"]

@@ -66,7 +66,8 @@ def check_float_array(*, value, shape: tuple, field: str) -> np.ndarray:
         raise OrthoInputError(f"{field} must have shape {want_txt}, not {arr.shape}", field=field)
     bad = np.argwhere(~np.isfinite(arr))
     if len(bad):
-        raise OrthoInputError(f"{field}{list(bad[0])} is not a finite number", field=field)
+        where = ", ".join(str(int(i)) for i in bad[0])
+        raise OrthoInputError(f"{field}[{where}] is not a finite number", field=field)
     return arr
 
 

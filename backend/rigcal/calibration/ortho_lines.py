@@ -8,6 +8,7 @@ Cov(d) = Σ⊥ / S, where Σ⊥ is the covariance of the perpendicular residuals
 perpendicular direction: offset and slope).
 """
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -45,8 +46,8 @@ class LineFit:
     gain: float  # sensor-space µm along the line per encoder µm
     offset_um: float  # along-line position (from the centroid) at encoder position 0
     span_um: float  # extent of the kept points along the line
-    threshold_um: float  # paper: the gross-error threshold; robust: the final cut k·σ̂; tls: nan
-    scale_um: float  # robust: the MAD-based σ̂ behind the cut; otherwise nan
+    threshold_um: float  # paper: the gross-error threshold; robust: the final cut k·σ̂ (σ̂ isotropic); tls: nan
+    scale_um: float  # robust: the MAD-based σ̂ behind the cut (rms of the sensor scales if given); otherwise nan
     iterations: int
     converged: bool
 
@@ -130,9 +131,15 @@ def fit_line_paper(*, points_um, encoder_um, gross_threshold_um: float, axis: st
     return fit  # pragma: no cover - every pass removes a point, so the loop ends before this
 
 
+@functools.lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return all index pairs i < j of n points."""
+    return np.triu_indices(n, k=1)
+
+
 def _hypotheses(*, n: int, encoder_um: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Return the point pairs (i, j) that seed line hypotheses: all of them, or a seeded sample."""
-    i, j = np.triu_indices(n, k=1)
+    i, j = _pairs(n)
     if len(i) > MAX_HYPOTHESES:
         pick = np.random.default_rng(seed).choice(len(i), size=MAX_HYPOTHESES, replace=False)
         i, j = i[pick], j[pick]
@@ -147,8 +154,30 @@ def _robust_scale_um(*, fit: LineFit, perp: np.ndarray, along: np.ndarray) -> fl
     return MAD_TO_SIGMA * float(np.median(np.abs(comps))) * math.sqrt(n_fit / max(n_fit - 2, 1))
 
 
-def fit_line_robust(*, points_um, encoder_um, axis: str = "X", rows=None, seed: int = 0) -> LineFit:
-    """Return the MSAC line: 2-point hypotheses against the encoder, a MAD-based cut, TLS of the inliers."""
+def _normalised_sq(*, resid: np.ndarray, sensor_sigma_um, iso_um: float) -> np.ndarray:
+    """Return |r|²/σ² per point: per sensor coordinate when sensor scales are given, else isotropic."""
+    if sensor_sigma_um is None:
+        return np.sum(resid * resid, axis=-1) / (iso_um * iso_um)
+    return np.sum((resid / sensor_sigma_um) ** 2, axis=-1)
+
+
+def pool_sensor_sigma_um(*, residuals_um) -> np.ndarray:
+    """Return σ̂ per sensor (u, v, w): 1.4826·MAD of every axis's residual coordinates, pooled over axes."""
+    resid = np.concatenate([np.asarray(r, dtype=float) for r in residuals_um])
+    n_fit = len(resid)
+    params = 2 * len(residuals_um)  # offset and slope per coordinate and axis
+    return MAD_TO_SIGMA * np.median(np.abs(resid), axis=0) * math.sqrt(n_fit / max(n_fit - params, 1))
+
+
+def fit_line_robust(*, points_um, encoder_um, axis: str = "X", rows=None, seed: int = 0, sensor_sigma_um=None,
+                    initial_keep=None) -> LineFit:
+    """Return the MSAC line: 2-point hypotheses against the encoder, a MAD-based cut, TLS of the inliers.
+
+    Without `sensor_sigma_um` the scale is one isotropic σ̂ from this axis's residuals (LMedS, then MAD). With
+    it (σ per sensor u, v, w, e.g. pooled over the three sweeps by pool_sensor_sigma_um), each residual
+    coordinate is scaled by its own sensor's σ, so that one noisier sensor does not lose its points.
+    `initial_keep` skips the hypotheses and refines from that inlier set.
+    """
     points_um, encoder_um = np.asarray(points_um, dtype=float), np.asarray(encoder_um, dtype=float)
     _check_axis_data(points_um=points_um, encoder_um=encoder_um, axis=axis)
     n = len(points_um)
@@ -157,36 +186,46 @@ def fit_line_robust(*, points_um, encoder_um, axis: str = "X", rows=None, seed: 
         return _fit_on(points_um=points_um, encoder_um=encoder_um, keep=np.ones(n, bool), axis=axis, rows=rows,
                        method="robust", converged=True)
     floor_um = SCALE_FLOOR_REL * max(1.0, float(np.abs(points_um).max()))
-    # Each hypothesis predicts a point for every encoder position (P = Pᵢ + g·(s − sᵢ)), so that a point off
-    # the line sideways and a point off along it (a sensor glitch along the travel) both score as residuals.
-    i, j = _hypotheses(n=n, encoder_um=encoder_um, seed=seed)
-    gain = (points_um[j] - points_um[i]) / (encoder_um[j] - encoder_um[i])[:, None]
-    pred = points_um[i][:, None, :] + gain[:, None, :] * (encoder_um[None, :] - encoder_um[i][:, None])[..., None]
-    e2 = np.sum((points_um[None, :, :] - pred) ** 2, axis=2)
-    # LMedS picks the scale (Rousseeuw's small-sample factor), MSAC the hypothesis with that cut.
-    med = np.median(e2, axis=1)
-    scale = max(math.sqrt(float(med.min()) / CHI2_3_MEDIAN) * (1.0 + 5.0 / (n - 2)), floor_um)
-    cut2 = K2_OUTLIER * scale * scale
-    best = int(np.argmin(np.minimum(e2, cut2).sum(axis=1)))
-    keep = e2[best] <= cut2
+    sensor = None if sensor_sigma_um is None else np.maximum(np.asarray(sensor_sigma_um, dtype=float), floor_um)
     min_keep = max(MIN_FIT_POINTS, (n + 1) // 2)
-    if keep.sum() < min_keep:
-        keep = np.zeros(n, bool)
-        keep[np.argsort(e2[best])[:min_keep]] = True
-    fit, converged, iteration = None, False, 0
+    if initial_keep is not None:
+        keep = np.asarray(initial_keep, dtype=bool).copy()
+    else:
+        # Each hypothesis predicts a point for every encoder position (P = Pᵢ + g·(s − sᵢ)), so that a point off
+        # the line sideways and a point off along it (a sensor glitch along the travel) both score as residuals.
+        i, j = _hypotheses(n=n, encoder_um=encoder_um, seed=seed)
+        gain = (points_um[j] - points_um[i]) / (encoder_um[j] - encoder_um[i])[:, None]
+        shift = (encoder_um[None, :] - encoder_um[i][:, None])[..., None]
+        resid = points_um[None, :, :] - (points_um[i][:, None, :] + gain[:, None, :] * shift)
+        if sensor is None:
+            # LMedS picks the scale (Rousseeuw's small-sample factor), MSAC the hypothesis with that cut.
+            e2 = np.sum(resid * resid, axis=2)
+            iso = math.sqrt(float(np.median(e2, axis=1).min()) / CHI2_3_MEDIAN) * (1.0 + 5.0 / (n - 2))
+            z2 = e2 / max(iso, floor_um) ** 2
+        else:
+            z2 = _normalised_sq(resid=resid, sensor_sigma_um=sensor, iso_um=1.0)
+        best = int(np.argmin(np.minimum(z2, K2_OUTLIER).sum(axis=1)))
+        keep = z2[best] <= K2_OUTLIER
+        if keep.sum() < min_keep:
+            keep = np.zeros(n, bool)
+            keep[np.argsort(z2[best])[:min_keep]] = True
+    converged, iteration, scale = False, 0, math.nan
     for iteration in range(1, 21):
         fit = _fit_on(points_um=points_um, encoder_um=encoder_um, keep=keep, axis=axis, rows=rows, method="robust")
         perp, along = fit.compute_residuals_um(points_um=points_um, encoder_um=encoder_um)
-        scale = max(_robust_scale_um(fit=fit, perp=perp, along=along), floor_um)
-        r2 = np.sum(perp * perp, axis=1) + along * along
-        new = r2 <= K2_OUTLIER * scale * scale
+        if sensor is None:
+            scale = max(_robust_scale_um(fit=fit, perp=perp, along=along), floor_um)
+        z2 = _normalised_sq(resid=perp + np.outer(along, fit.direction), sensor_sigma_um=sensor, iso_um=scale)
+        new = z2 <= K2_OUTLIER
         if new.sum() < min_keep:  # breakdown guard: never fewer than half the points
             new = np.zeros(n, bool)
-            new[np.argsort(r2)[:min_keep]] = True
+            new[np.argsort(z2)[:min_keep]] = True
         if np.array_equal(new, keep):
             converged = True
             break
         keep = new
+    if sensor is not None:
+        scale = float(np.sqrt(np.mean(sensor * sensor)))
     return _fit_on(points_um=points_um, encoder_um=encoder_um, keep=keep, axis=axis, rows=rows, method="robust",
                    threshold_um=math.sqrt(K2_OUTLIER) * scale, scale_um=scale, iterations=iteration,
                    converged=converged)

@@ -59,6 +59,7 @@ class OrthogonalityResult:
     fit_pairs: dict
     fit_verdicts: dict
     bootstrap: dict | None = None
+    sensor_sigma_um: dict | None = None  # robust σ̂ per sensor (u, v, w), pooled over the three sweeps
 
     @property
     def directions(self) -> np.ndarray:
@@ -121,6 +122,7 @@ class OrthogonalityResult:
             "eta_reference": self.eta_reference,
             "fits": self._fits_dict(),
             "bootstrap": self.bootstrap,
+            "sensor_sigma_um": self.sensor_sigma_um,
             "angle_convention": ANGLE_CONVENTION,
             "frame": FRAME,
         })

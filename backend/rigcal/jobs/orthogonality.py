@@ -11,7 +11,7 @@ from rigcal.calibration.ortho_transform import exact_transform, method_transform
 from rigcal.errors import ConflictError, ValidationError
 from rigcal.jobs.procedure import JobContext, Procedure
 from rigcal.jobs.sweeps import load_sweep_arrays
-from rigcal.storage import ortho_repo, sweeps_repo
+from rigcal.storage import jobs_repo, ortho_repo, sweeps_repo
 from rigcal.storage.sweep_csv import AXES, MIN_POINTS_PER_AXIS
 
 TRANSFORMS = {"paper": method_transform, "exact": exact_transform}
@@ -45,8 +45,10 @@ def to_plain(value):
 
 def _check_sweep_ready(*, sessions, sweep_id: int) -> None:
     sweep = sweeps_repo.get_sweep(sessions=sessions, sweep_id=sweep_id)
-    if sweep.status == "running":
-        raise ConflictError(f"sweep {sweep_id} is still being recorded (job {sweep.job_id})", field="sweep_id")
+    if sweep.status == "running" and sweep.job_id:
+        # A sweep that a dead server left "running" belongs to an interrupted job and can be analysed.
+        if jobs_repo.get_job(sessions=sessions, job_id=sweep.job_id).state in ("queued", "running"):
+            raise ConflictError(f"sweep {sweep_id} is still being recorded (job {sweep.job_id})", field="sweep_id")
     for axis in AXES:
         count = sum(p.axis == axis for p in sweep.points)
         if count < MIN_POINTS_PER_AXIS:

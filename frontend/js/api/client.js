@@ -103,3 +103,25 @@ export const tileConfigurationUrl = (setId) => `${BASE}${setPath(setId)}/tile-co
 // new_dir_y}.
 export const clickToCenter = (setId, body) =>
   request("POST", `${setPath(setId)}/click-to-center`, body);
+
+// Laser sweeps and orthogonality (docs/sweep-csv.md). A rig sweep and an analysis are jobs
+// ({job_id}, 202); the analysis job's result holds the stored result's id and the whole analysis.
+export const startRigSweep = (rigId, params) => request("POST", `${rigPath(rigId)}/sweeps`, params);
+export const listSweeps = () => request("GET", "/sweeps");
+export const getSweep = (sweepId) => request("GET", `/sweeps/${encodeURIComponent(sweepId)}`);
+
+// A sweep CSV → {id, points} (201); a bad row is a 422 naming file, line and field.
+export function uploadSweep(file) {
+  const form = new FormData();
+  form.append("file", file, file.name);
+  return request("POST", "/sweeps", form);
+}
+
+// `params` holds sweep_id, threshold_deg, method ("robust" | "paper").
+export const startOrthogonality = (params) => request("POST", "/orthogonality", params);
+export const getOrthogonality = (resultId) => request("GET", `/orthogonality/${encodeURIComponent(resultId)}`);
+// `body` holds x_um, y_um, z_um, method ("paper" | "exact"), inverse.
+export const transformPoint = (resultId, body) =>
+  request("POST", `/orthogonality/${encodeURIComponent(resultId)}/transform`, body);
+// The §4.2 mounting simulation, answered at once; omitted fields keep their ideal-mounting defaults.
+export const simulateMounting = (body) => request("POST", "/orthogonality/simulate", body);

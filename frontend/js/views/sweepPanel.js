@@ -1,0 +1,172 @@
+// The sweep side of the Orthogonality tab: run a laser sweep on a three-axis rig and follow its job,
+// import a sweep CSV, and keep the list of stored sweeps (the analysis card's select) current.
+//
+// Only rigs with a Z axis are offered; the server still refuses (409, field rig_id) a rig that lacks a
+// sensor, and that message is shown as is.
+
+import { cancelJob, listRigs, listSweeps, startRigSweep, uploadSweep } from "../api/client.js";
+import { byId, el } from "../lib/dom.js";
+import { formatCreated } from "../lib/format.js";
+import { renderJobBadge } from "../lib/jobBadge.js";
+import { watchJob } from "../lib/jobStream.js";
+import { clearMessage, showError, showInfo } from "../lib/message.js";
+
+const DEFAULT_RIG = "virtual-xyz";
+const state = { jobId: null, rigsLoaded: false };
+
+function sweepLabel(sweep) {
+  const status = sweep.status !== "complete" ? ` · ${sweep.status}` : "";
+  return `sweep ${sweep.id} · ${sweep.points} points${status} · ${sweep.rig_id || sweep.source} · `
+    + `${formatCreated(sweep.created_at).slice(0, 16)} UTC`;
+}
+
+// `select` (an id) is chosen after the refresh, e.g. the sweep just recorded or imported.
+export async function refreshSweeps(select = null) {
+  const node = byId("ortho-sweep");
+  const previous = select !== null ? String(select) : node.value;
+  try {
+    const sweeps = (await listSweeps()).reverse(); // newest first: the one just taken is the likely one
+    node.replaceChildren(...sweeps.map((sweep) => {
+      const option = el("option", { text: sweepLabel(sweep) });
+      option.value = String(sweep.id);
+      return option;
+    }));
+    if (sweeps.some((s) => String(s.id) === previous)) node.value = previous;
+    byId("ortho-sweep-status").textContent = sweeps.length === 0
+      ? "no sweeps stored yet: run one or import a CSV" : "";
+  } catch (err) {
+    byId("ortho-sweep-status").textContent = `could not load the sweeps: ${err.message}`;
+  }
+  byId("ortho-run").disabled = node.options.length === 0;
+}
+
+async function loadRigs() {
+  if (state.rigsLoaded) return;
+  try {
+    const rigs = (await listRigs()).filter((rig) => rig.has_z);
+    const select = byId("sweep-rig");
+    select.replaceChildren(...rigs.map((rig) => {
+      const option = el("option", { text: rig.name || rig.id });
+      option.value = rig.id;
+      return option;
+    }));
+    if (rigs.some((rig) => rig.id === DEFAULT_RIG)) select.value = DEFAULT_RIG;
+    state.rigsLoaded = true;
+    updateButtons();
+  } catch (err) {
+    showError(err);
+  }
+}
+
+function updateButtons() {
+  byId("sweep-start").disabled = state.jobId !== null || byId("sweep-rig").options.length === 0;
+  byId("sweep-cancel").disabled = state.jobId === null;
+}
+
+function numberField(id, field, { integer = false } = {}) {
+  const raw = byId(id).value.trim();
+  const value = Number(raw);
+  if (raw === "" || !Number.isFinite(value) || (integer && !Number.isInteger(value))) {
+    throw Object.assign(new Error(`enter a ${integer ? "whole " : ""}number`), { field });
+  }
+  return value;
+}
+
+async function follow(jobId) {
+  state.jobId = jobId;
+  updateButtons();
+  try {
+    // The job publishes {sweep_id, points} as it goes: the point count is shown beside the bar.
+    const job = await watchJob(jobId, (update) => {
+      const points = update.result && update.result.points;
+      renderJobBadge("sweep", points ? { ...update, message: `${update.message || ""} · ${points} points` } : update);
+    }).done;
+    const result = job.result || {};
+    if (job.state === "succeeded") showInfo(`Sweep ${result.sweep_id} recorded: ${result.points} points.`);
+    else if (job.state === "cancelled") showInfo(`Sweep cancelled; ${result.points || 0} points kept (partial).`);
+    else showError(job.error || { message: `sweep ${job.state}: ${job.message}` });
+    await refreshSweeps(result.sweep_id ?? null);
+  } catch (err) {
+    showError(err);
+  } finally {
+    state.jobId = null;
+    updateButtons();
+  }
+}
+
+async function run(event) {
+  event.preventDefault();
+  let params;
+  try {
+    params = {
+      points_per_axis: numberField("sweep-points", "points_per_axis", { integer: true }),
+      span_um: numberField("sweep-span", "span_um"),
+      dwell_s: numberField("sweep-dwell", "dwell_s"),
+    };
+  } catch (err) {
+    showError(err);
+    return;
+  }
+  const rigId = byId("sweep-rig").value;
+  clearMessage();
+  byId("sweep-start").disabled = true; // no second sweep while the request is in flight
+  try {
+    const created = await startRigSweep(rigId, params);
+    renderJobBadge("sweep", { state: "queued", progress: 0, message: `sweeping on ${rigId}` });
+    follow(created.job_id);
+  } catch (err) {
+    showError(err);
+    updateButtons();
+  }
+}
+
+async function cancel() {
+  if (!state.jobId) return;
+  byId("sweep-cancel").disabled = true; // one request; the stream tells when the job stopped
+  try {
+    await cancelJob(state.jobId);
+  } catch (err) {
+    showError(err);
+  }
+}
+
+async function upload(file) {
+  if (!file) return;
+  const zone = byId("sweep-drop");
+  zone.classList.add("busy");
+  clearMessage();
+  try {
+    const created = await uploadSweep(file);
+    showInfo(`Imported ${file.name} as sweep ${created.id} (${created.points} points).`);
+    await refreshSweeps(created.id);
+  } catch (err) {
+    showError(err); // names the file, line and field of the first bad cell
+  } finally {
+    zone.classList.remove("busy");
+    byId("sweep-file").value = ""; // the same file can be chosen again after fixing it
+  }
+}
+
+function bindDrop() {
+  const zone = byId("sweep-drop");
+  byId("sweep-file").addEventListener("change", (event) => upload(event.target.files[0]));
+  zone.addEventListener("dragover", (event) => { event.preventDefault(); zone.classList.add("over"); });
+  zone.addEventListener("dragleave", () => zone.classList.remove("over"));
+  zone.addEventListener("drop", (event) => {
+    event.preventDefault();
+    zone.classList.remove("over");
+    upload(event.dataTransfer.files[0]);
+  });
+}
+
+export function showSweepTab() {
+  loadRigs();
+  refreshSweeps();
+}
+
+export function initSweepPanel() {
+  byId("sweep-form").addEventListener("submit", run);
+  byId("sweep-cancel").addEventListener("click", cancel);
+  bindDrop();
+  updateButtons();
+}
