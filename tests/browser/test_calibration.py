@@ -17,7 +17,7 @@ from tests.browser.conftest import api_call
 
 RIG = "virtual"
 TIMEOUT_MS = 10_000
-CALIBRATION_TIMEOUT_MS = 240_000  # ~100 s measured under load; a margin for a slower CI machine
+CALIBRATION_TIMEOUT_MS = 600_000  # ~30 s alone, ~100-250 s on a loaded 2-core machine
 TRUE_THETA_DEG = -5.578           # the `typical` preset of the virtual rig (DESIGN.md)
 
 # The set stored by the calibration run through the page, for the tests after it.
@@ -160,7 +160,7 @@ def test_a_calibration_run_from_the_page_shows_both_models(page: Page, api, pape
     _stored["id"] = set_id
     assert page.locator("#cal-progress").evaluate("p => p.value") == 1
     expect(page.locator("#message")).to_contain_text(f"coefficient set {set_id}")
-    expect(page.locator("#cal-run")).to_be_enabled()
+    expect(page.locator("#cal-run")).to_be_enabled(timeout=TIMEOUT_MS)
     expect(page.locator("#cal-cancel")).to_be_disabled()
 
     # The set the job stored is loaded by itself.
@@ -275,7 +275,7 @@ def test_a_capture_that_cannot_be_calibrated_is_reported(page: Page, server):
     expect(message).to_have_class(re.compile(r"\berror\b"))
     expect(message).to_contain_text(job["error"]["message"])
     expect(message.locator(".field")).to_have_text(job["error"]["field"])
-    expect(page.locator("#cal-run")).to_be_enabled()
+    expect(page.locator("#cal-run")).to_be_enabled(timeout=TIMEOUT_MS)
 
 
 def test_an_unknown_capture_is_a_named_404(page: Page, server):
@@ -292,4 +292,4 @@ def test_an_unknown_capture_is_a_named_404(page: Page, server):
     expect(message).to_have_class(re.compile(r"\berror\b"))
     expect(message).to_contain_text(created.value.json()["error"]["message"])
     expect(message.locator(".field")).to_have_text("capture_id")
-    expect(page.locator("#cal-run")).to_be_enabled()
+    expect(page.locator("#cal-run")).to_be_enabled(timeout=TIMEOUT_MS)

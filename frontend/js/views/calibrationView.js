@@ -92,6 +92,7 @@ async function follow(jobId) {
   state.watcher = watchJob(jobId, renderJob);
   try {
     const job = await state.watcher.done;
+    releaseJob(); // the rig-free work (loading the set, plotting) must not keep Run disabled
     const result = job.result || {};
     if (job.state === "succeeded" && result.coefficient_set_id !== undefined) {
       showInfo(`Calibration of capture ${result.capture_id} done: coefficient set ${result.coefficient_set_id}.`);
@@ -104,11 +105,15 @@ async function follow(jobId) {
   } catch (err) {
     showError(err);
   } finally {
-    localStorage.removeItem(JOB_KEY);
-    state.jobId = null;
-    state.watcher = null;
-    updateRunEnabled();
+    releaseJob();
   }
+}
+
+function releaseJob() {
+  localStorage.removeItem(JOB_KEY);
+  state.jobId = null;
+  state.watcher = null;
+  updateRunEnabled();
 }
 
 async function run(event) {
