@@ -533,9 +533,12 @@ def main() -> None:
     try:
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "backend"], capture_output=True,
+        watched = [f"backend/rigcal/calibration/{name}.py" for name in GRID_SOURCES] + \
+            ["backend/rigcal/sequences", "backend/rigcal/devices/simulated"]
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", *watched], capture_output=True,
                                text=True).stdout.strip()
-        print(f"commit {head}{' + uncommitted changes in backend/' if dirty else ''}")
+        print(f"commit {head}{' + uncommitted changes in the code under test' if dirty else ''}; grid calibration "
+              f"source hash {calibration_source_hash()}")
     except OSError:
         pass
     plans = tuple(args.plans.split(",")) if args.plans else PLAN_NAMES

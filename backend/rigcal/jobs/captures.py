@@ -9,8 +9,8 @@ from sqlalchemy.orm import Session, sessionmaker
 from rigcal.errors import ConflictError
 from rigcal.storage import bundles, captures_repo
 from rigcal.storage.framestore import FrameStore
+from rigcal.jobs.uploads import read_limited
 
-CHUNK_BYTES = 1 << 20
 MULTIPART_OVERHEAD_BYTES = 1 << 20
 
 
@@ -28,15 +28,8 @@ def check_upload_size(*, content_length: str | None) -> None:
 
 def read_upload(*, fileobj: BinaryIO, filename: str) -> bytes:
     """Read an uploaded file in chunks, refusing (413) more than the upload limit."""
-    limit = _limits().max_upload_bytes
-    chunks, total = [], 0
-    while chunk := fileobj.read(CHUNK_BYTES):
-        total += len(chunk)
-        if total > limit:
-            raise bundles.BundleTooLargeError(f"{filename} is over the upload limit of {limit} bytes",
-                                              file=filename, field="file")
-        chunks.append(chunk)
-    return b"".join(chunks)
+    return read_limited(fileobj=fileobj, filename=filename, limit_bytes=_limits().max_upload_bytes, error_cls=bundles.BundleTooLargeError,
+                        what="upload")
 
 
 def _summary(*, capture, frames: int) -> dict:

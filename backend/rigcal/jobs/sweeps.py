@@ -7,8 +7,8 @@ import numpy as np
 from sqlalchemy.orm import Session, sessionmaker
 
 from rigcal.storage import sweep_csv, sweeps_repo
+from rigcal.jobs.uploads import read_limited
 
-CHUNK_BYTES = 1 << 20
 MULTIPART_OVERHEAD_BYTES = 1 << 20
 POINT_KEYS = ("index", "axis", "x_um", "y_um", "z_um", "u_um", "v_um", "w_um")
 
@@ -27,15 +27,8 @@ def check_sweep_upload_size(*, content_length: str | None) -> None:
 
 def read_sweep_upload(*, fileobj: BinaryIO, filename: str) -> bytes:
     """Read an uploaded sweep in chunks, refusing (413) more than the sweep limit."""
-    limit = _max_bytes()
-    chunks, total = [], 0
-    while chunk := fileobj.read(CHUNK_BYTES):
-        total += len(chunk)
-        if total > limit:
-            raise sweep_csv.SweepTooLargeError(f"{filename} is over the sweep limit of {limit} bytes",
-                                               file=filename, field="file")
-        chunks.append(chunk)
-    return b"".join(chunks)
+    return read_limited(fileobj=fileobj, filename=filename, limit_bytes=_max_bytes(), error_cls=sweep_csv.SweepTooLargeError,
+                        what="sweep")
 
 
 def _summary(*, sweep, points: int) -> dict:
