@@ -10,7 +10,9 @@ shifts of the pipeline, of its SIFT registration and of cv2.phaseCorrelate with 
 
 It prints figures and ratios and a summary of the issue's targets (PASS/MISS); it never asserts.
 
-Run:   .venv/bin/python bench/grid_calibration.py [--quick] [--trials N] [--bootstrap N] [--mc N] [--seed S]
+Run:   .venv/bin/python bench/grid_calibration.py [--quick] [--presets a,b] [--plans paper,reversal] [--trials N]
+       [--bootstrap N] [--boot-lines] [--mc N] [--seed S] [--no-trace]
+Method and measured output: docs/bench-grid-calibration.md.
 """
 
 import argparse
@@ -21,6 +23,7 @@ import os
 import pickle
 import platform
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -509,7 +512,7 @@ def run_capture(*, preset: str, plan_name: str, args, workdir: Path) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="only the typical preset (both plans)")
     parser.add_argument("--presets", default=None, help="comma-separated presets (default: all three)")
     parser.add_argument("--plans", default=None, help="comma-separated plans (default: paper,reversal)")
@@ -573,6 +576,7 @@ def main() -> None:
         except Exception:
             traceback.print_exc(file=sys.stdout)
             print("  Monte Carlo: FAILED (traceback above)")
+    shutil.rmtree(workdir, ignore_errors=True)
     print_summary(summary)
 
 
