@@ -1,5 +1,5 @@
 // Entry point: header (name, version, health), the rig selector, the tab bar, and the Rig, Capture,
-// Calibration and Orthogonality views.
+// Calibration, Orthogonality and Validation views.
 
 import { getHealth, listRigs } from "./api/client.js";
 import { byId, el } from "./lib/dom.js";
@@ -10,6 +10,7 @@ import { initCalibrationView, setCalibrationTabActive } from "./views/calibratio
 import { initCaptureView, setCaptureTabActive } from "./views/captureView.js";
 import { initOrthogonalityView, setOrthogonalityTabActive } from "./views/orthoView.js";
 import { initRigView, selectRig, setRigTabActive } from "./views/rigView.js";
+import { initValidationView, setValidationTabActive } from "./views/validationView.js";
 
 const HEALTH_INTERVAL_MS = 5000;
 const RIG_KEY = "rigcal.rig"; // the last rig chosen on this PC, restored on reload
@@ -56,11 +57,14 @@ async function main() {
   initCalibrationView();
   // Sweeps pick their own three-axis rig (the Rig tab's may be the two-axis one).
   initOrthogonalityView();
+  // Validation tests run on the Rig tab's rig, like captures.
+  initValidationView({ getRigId: () => byId("rig-select").value || null });
   bindTabs((name) => {
     setRigTabActive(name === "rig");
     setCaptureTabActive(name === "capture");
     setCalibrationTabActive(name === "calibration");
     setOrthogonalityTabActive(name === "orthogonality");
+    setValidationTabActive(name === "validation");
   });
   try {
     const rigs = await listRigs();

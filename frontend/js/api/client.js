@@ -125,3 +125,13 @@ export const transformPoint = (resultId, body) =>
   request("POST", `/orthogonality/${encodeURIComponent(resultId)}/transform`, body);
 // The §4.2 mounting simulation, answered at once; omitted fields keep their ideal-mounting defaults.
 export const simulateMounting = (body) => request("POST", "/orthogonality/simulate", body);
+
+// Validation tests (issue 5). Each test is a job on the rig ({job_id}, 202); the job's result holds
+// {run_id, summary}. `body` holds coefficient_set_id, model(s) and the test's own parameters.
+export const startValidation = (rigId, test, body) => request("POST", `${rigPath(rigId)}/${test}`, body);
+export const listValidationRuns = (rigId) =>
+  request("GET", `/validation-runs?rig_id=${encodeURIComponent(rigId)}`);
+export const getValidationRun = (runId) => request("GET", `/validation-runs/${encodeURIComponent(runId)}`);
+// `which` is "before" or "after": the frames a single-shot trial took around its move.
+export const trialFrameUrl = (runId, index, which) =>
+  `${BASE}/validation-runs/${encodeURIComponent(runId)}/trials/${index}/frame.png?which=${which}`;

@@ -16,7 +16,7 @@ let generation = 0; // bumped per start, so a frame of a rig no longer shown is 
 // Load off screen, then swap the element in. Changing the src of the shown <img> would blank it
 // (naturalWidth 0) until the new frame arrives; a swap always shows a complete frame, and a failed
 // frame leaves the last good one in view.
-function loadOffscreen(url) {
+export function loadOffscreen(url) {
   return new Promise((resolve) => {
     const img = new Image();
     const finish = (ok) => {

@@ -1,0 +1,61 @@
+// The stored-runs card: the selected rig's validation runs, newest first, each with a headline figure;
+// a click reopens the run's results in its card.
+
+import { listValidationRuns } from "../api/client.js";
+import { byId, el } from "../lib/dom.js";
+import { formatCreated } from "../lib/format.js";
+import { formatFixedUm, formatShare } from "./validationUi.js";
+
+const KIND_LABEL = {
+  single_shot: "single shot", single_shot_batch: "batch", cumulative: "cumulative", iso230: "ISO 230-2",
+};
+
+let token = 0;
+
+function headline(run) {
+  const s = run.summary || {};
+  if (run.kind === "single_shot") {
+    const first = Object.values(s)[0];
+    return first ? `|r| ${formatFixedUm(first.max_um)}` : "no trial";
+  }
+  if (run.kind === "single_shot_batch") {
+    return Object.entries(s).map(([model, m]) => `${model}: max ${formatFixedUm(m.max_um)}, `
+      + `${formatShare(m.within_0p2_share)} ≤ 0.2 µm`).join(" · ");
+  }
+  if (run.kind === "cumulative" && s.slope_um_per_1000um) {
+    const slope = s.slope_um_per_1000um;
+    return `x ${formatFixedUm(slope.x)}, y ${formatFixedUm(slope.y)} per 1000 µm`;
+  }
+  if (run.kind === "iso230") return `axis ${s.axis}: A ${formatFixedUm(s.A_um)}, R ${formatFixedUm(s.R_um)}`;
+  return "—";
+}
+
+function row(run, onOpen) {
+  const open = el("button", { className: "link", text: String(run.id) });
+  open.type = "button";
+  open.title = `open run ${run.id}`;
+  open.addEventListener("click", () => onOpen(run.id));
+  const models = run.model || "paired";
+  const tr = el("tr", {}, el("td", {}, open), el("td", { text: KIND_LABEL[run.kind] || run.kind }),
+    el("td", { text: models }), el("td", { text: String(run.coefficient_set_id) }),
+    el("td", { text: formatCreated(run.created_at) }), el("td", { className: "headline", text: headline(run) }));
+  tr.dataset.runId = String(run.id);
+  return tr;
+}
+
+// Resolves with the runs listed (the set picker offers the sets they used).
+export async function refreshRuns(rigId, onOpen) {
+  const mine = ++token;
+  const status = byId("val-runs-status");
+  if (!rigId) return [];
+  try {
+    const runs = await listValidationRuns(rigId);
+    if (mine !== token) return runs;
+    byId("val-runs").replaceChildren(...runs.map((run) => row(run, onOpen)));
+    status.textContent = runs.length === 0 ? `no validation runs on rig ${rigId} yet` : "";
+    return runs;
+  } catch (err) {
+    if (mine === token) status.textContent = `could not load the runs: ${err.message}`;
+    return [];
+  }
+}

@@ -1,0 +1,112 @@
+// The Validation tab's controller: the coefficient set and model every test uses, the one job card,
+// the stored runs, and the four tests (single shot on the live view, single-shot batch, cumulative
+// loops, ISO 230-2). Every test ends the same way: its stored run is read back and drawn in its card,
+// so a fresh run and a reopened one look alike.
+
+import { getValidationRun } from "../api/client.js";
+import { byId } from "../lib/dom.js";
+import { clearMessage, showError } from "../lib/message.js";
+import { resizePlots } from "../plots/common.js";
+import { bindBatchForm, renderBatch, setBatchDefaultModels } from "./validationBatch.js";
+import { bindCumulativeForm, renderCumulative } from "./validationCumulative.js";
+import { bindIsoForm, renderIso } from "./validationIso.js";
+import { attachToRunningJob, bindJobCard, isTestRunning, runTest } from "./validationJob.js";
+import { refreshRuns } from "./validationRuns.js";
+import { bindSetPicker, chosenSetId, refreshSets } from "./validationSets.js";
+import { bindSingleShot, renderSingleShot, startSingleLive, stopSingleLive } from "./validationSingle.js";
+
+const RUN_KEY = "rigcal.validationRun"; // the last run shown, drawn again after a reload
+
+const RENDER = {
+  single_shot: renderSingleShot, single_shot_batch: renderBatch, cumulative: renderCumulative, iso230: renderIso,
+};
+const CARD = {
+  single_shot: "val-single-title", single_shot_batch: "val-batch-title", cumulative: "val-cum-title",
+  iso230: "val-iso-title",
+};
+const plotNodes = () => ["val-batch-plot", "val-cum-plot", "val-iso-plot"].map(byId);
+
+const state = { getRigId: () => null, rigId: null, restored: false };
+
+async function showRun(run) {
+  const render = RENDER[run.kind];
+  if (!render) {
+    showError({ message: `run ${run.id} is of a kind this page cannot show (${run.kind})` });
+    return;
+  }
+  localStorage.setItem(RUN_KEY, String(run.id));
+  try {
+    await render(run);
+  } catch (err) {
+    showError({ message: `could not draw run ${run.id}: ${err.message}` });
+  }
+}
+
+async function openRun(runId) {
+  clearMessage();
+  try {
+    const run = await getValidationRun(runId);
+    await showRun(run);
+    byId(CARD[run.kind]).scrollIntoView({ block: "start" });
+  } catch (err) {
+    showError(err);
+  }
+}
+
+async function refreshLists() {
+  const runs = await refreshRuns(state.rigId, openRun);
+  await refreshSets(state.rigId, runs.map((run) => run.coefficient_set_id));
+}
+
+const context = () => ({ rigId: state.rigId, setId: chosenSetId(), model: byId("val-model").value });
+
+async function start(test, body, label) {
+  const run = await runTest({ rigId: state.rigId, test, body, label });
+  if (run) await showRun(run);
+  refreshLists();
+  return run;
+}
+
+async function restoreLastRun() {
+  const saved = Number(localStorage.getItem(RUN_KEY));
+  if (!Number.isInteger(saved) || saved < 1) return;
+  try {
+    await showRun(await getValidationRun(saved));
+  } catch (err) {
+    localStorage.removeItem(RUN_KEY); // gone (another data directory): just forget it
+  }
+}
+
+// Called by the tab bar; the live view streams only while the tab is shown.
+export function setValidationTabActive(active) {
+  if (!active) {
+    stopSingleLive();
+    return;
+  }
+  state.rigId = state.getRigId();
+  byId("val-rig").textContent = state.rigId || "—";
+  startSingleLive(state.rigId);
+  refreshLists();
+  attachToRunningJob().then((run) => {
+    if (run) showRun(run).then(refreshLists);
+  });
+  if (!state.restored) {
+    state.restored = true;
+    restoreLastRun();
+  }
+  requestAnimationFrame(() => resizePlots(plotNodes())); // plots drawn while hidden get their real size
+}
+
+export function initValidationView({ getRigId }) {
+  state.getRigId = getRigId;
+  bindJobCard();
+  bindSetPicker(() => state.rigId);
+  const model = byId("val-model");
+  model.addEventListener("change", () => setBatchDefaultModels(model.value));
+  setBatchDefaultModels(model.value);
+  const options = { context, start, isBusy: isTestRunning };
+  bindSingleShot(options);
+  bindBatchForm(options);
+  bindCumulativeForm(options);
+  bindIsoForm(options);
+}
