@@ -133,7 +133,10 @@ class KeyenceSensor(DisplacementSensor):
         self.transport = SerialTransport(url=port, baud=baud, device=name, command_terminator=COMMAND_TERMINATOR,
                                          reply_terminator=REPLY_TERMINATOR, reply_timeout_s=timeout_s,
                                          query_retries=retries)
-        self.transport.open()
+        try:
+            self.transport.open()
+        except OSError as exc:  # serial.SerialException is an OSError
+            raise DeviceError(f"sensor {name!r}: cannot open {port}: {exc}", device=name) from exc
 
     @classmethod
     def from_config(cls, *, name: str, config: dict) -> "KeyenceSensor":

@@ -44,6 +44,12 @@ class MicroEpsilonEmulator(LineEmulator):
         with self._lock:
             self.stream_faults[kind] = self.stream_faults.get(kind, 0) + count
 
+    def clear_faults(self) -> None:
+        """Disarm every command and stream fault."""
+        with self._lock:
+            super().clear_faults()
+            self.stream_faults.clear()
+
     def disconnect(self) -> None:
         """Pull the cable: the line goes dead until reconnect()."""
         with self._lock:
