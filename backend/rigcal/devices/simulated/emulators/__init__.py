@@ -1,0 +1,1 @@
+"""Byte-level emulators of real device protocols, reachable in process (`emu://name`) or over a pty."""
