@@ -74,17 +74,18 @@ class PriorStage(SerialStage):
         return self._position_from(native)
 
     def _send_move(self, command: str) -> None:
-        # Nothing answers now, unless the controller rejects the move at once (E,<n>).
-        self.transport.write_command(command)
-        self.pending_r += 1
-        self._raise_if_rejected(command)
-
-    def _raise_if_rejected(self, command: str) -> None:
-        line = self.transport.poll_reply(skip=self._skip_r)
-        if line is not None:
-            self.pending_r = max(0, self.pending_r - 1)
-            self._check(line, command=command)
-            raise ValueError(f"unexpected Prior reply {line!r} to {command!r}")
+        """Send a move once; a `$` right behind it proves the controller took it (moves say nothing now)."""
+        with self.transport.lock:
+            self.transport.write_command(command)
+            self.pending_r += 1
+            self.transport.write_command("$")
+            reply = self.transport.read_reply(command=command, skip=self._skip_r)
+            if reply.startswith("E,"):
+                # An immediate error ahead of the `$` answer is the move's rejection; the answer still comes.
+                self.pending_r -= 1
+                self.transport.read_reply(command="$", skip=self._skip_r)
+                self._check(reply, command=command)
+            int(reply)  # the `$` bitmask; anything else is a garbled line
 
     def _do_move_abs(self, x_um: float, y_um: float, z_um: float | None) -> None:
         targets = self._native_targets(x_um=x_um, y_um=y_um, z_um=None)
