@@ -48,3 +48,13 @@ def test_a_silent_line_faults_the_sensor_until_it_is_reconnected(wired_case):
     case.sensor.reconnect()
     assert case.sensor.fault is None
     assert case.sensor.read_um() == pytest.approx(case.expected_um(), abs=6 * NOISE_UM + case.quantum_um)
+
+
+def test_a_pulled_cable_faults_the_sensor(wired_case):
+    case = wired_case
+    case.sensor.read_um()
+    case.emulator.disconnect()
+    with pytest.raises(DeviceError) as err:
+        case.sensor.read_um()
+    assert err.value.device == "A"
+    assert case.sensor.fault is not None

@@ -166,7 +166,13 @@ class KeyenceSensor(DisplacementSensor):
         return self.transport.query(text, idempotent=True, parse=self._parse)
 
     def _do_reconnect(self) -> None:
-        self.transport.reopen()
+        """Reopen the port and prove the unit answers (a reopened port alone proves nothing)."""
+        try:
+            self.transport.reopen()
+            self._do_read_um()
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise DeviceError(f"sensor {self.name!r}: reconnect failed: {type(exc).__name__}: {exc}",
+                              device=self.name) from exc
 
     def close(self) -> None:
         """Close the port."""
