@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tests.devices.sensors.conftest import NOISE_UM
 from rigcal.errors import DeviceError, DeviceStateError
+from tests.devices.sensors.cases import NOISE_UM
 
 
 def test_reading_is_the_true_distance_within_noise_and_follows_the_stage(sensor_case):

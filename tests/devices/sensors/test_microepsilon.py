@@ -87,7 +87,7 @@ def test_emulator_answers_getinfo_byte_for_byte_between_streamed_values():
 def test_emulator_errors_and_settings():
     emu = steady(5000.0, range_mm="25.00", model="ILD1420-25")
     emu.feed(b"OUTPUT NONE\r")
-    assert emu.read_available() == encode_value(raw=emu.raw_for(5000.0)) + b"OUTPUT NONE\r\n->"
+    assert emu.read_available() == encode_value(raw=emu.raw_for(distance_um=5000.0)) + b"OUTPUT NONE\r\n->"
     emu.feed(b"FOO\r")
     assert emu.read_available() == b"FOO\r\nE200 Unknown command\r\n->"
     emu.feed(b"MEASRATE 3\r")
@@ -108,7 +108,7 @@ def test_driver_opens_with_getinfo_and_converts_with_the_range_it_read(line):
     sensor = line(emu)
     assert emu.commands == ["GETINFO"] and bytes(emu.received) == b"GETINFO\r"
     assert sensor.model == "ILD1420-25" and sensor.range_um == 25000
-    raw = emu.raw_for(12345.0)
+    raw = emu.raw_for(distance_um=12345.0)
     assert sensor.read_um() == convert_raw_um(raw=raw, range_um=Fraction(25000))
     assert sensor.read_um() == pytest.approx(12345.0, abs=25000 * 102 / 65520 / 2)  # half a raw step
 
