@@ -138,11 +138,19 @@ def test_outside_the_measuring_range_the_emulator_sends_an_error_value(line, dis
     assert emu.sent_values[-1] == ERROR_RAW
 
 
-def test_command_error_reply_is_a_device_error(line):
+def test_command_error_reply_is_rejected_without_fault(line):
     sensor = line(steady(5000.0))
-    with pytest.raises(DeviceError, match="rejected FOO: E200 Unknown command"):
+    with pytest.raises(ValidationError, match="rejected FOO: E200 Unknown command"):
         sensor.send_command(command="FOO")
+    assert sensor.fault is None
     assert sensor.send_command(command="OUTPUT RS422") == []
+
+
+def test_getinfo_rejected_at_open_is_a_device_error(line):
+    emu = steady(5000.0)
+    emu.inject(Fault("error", code="123"))
+    with pytest.raises(DeviceError, match="cannot open ILD1420 .*E123 Injected error"):
+        line(emu)
 
 
 def test_a_silent_stream_faults_and_reconnect_recovers(line):

@@ -117,16 +117,19 @@ class MicroEpsilonSensor(DisplacementSensor):
         try:
             self._port = serial.serial_for_url(self.url, baudrate=self.baud, timeout=READ_SLICE_S,
                                                write_timeout=self.timeout_s)
-            lines = self.send_command(command="GETINFO")
+            lines = self._send_command("GETINFO")
             self.range_um = parse_measuring_range_um(lines=lines)
-        except (OSError, TimeoutError, ValueError) as exc:
+        except (OSError, TimeoutError, ValueError, ValidationError) as exc:
             self._close_port()
             raise DeviceError(f"sensor {self.name!r}: cannot open ILD1420 on {self.url}: {exc}",
                               device=self.name) from exc
         self.model = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("Name:")), "")
 
     def send_command(self, *, command: str) -> list[str]:
-        """Send one ASCII command and return its answer lines; an `E<ddd>` reply is a DeviceError."""
+        """Send one ASCII command and return its answer lines; an `E<ddd>` reply is a ValidationError (no fault)."""
+        return self._call(self._send_command, command)
+
+    def _send_command(self, command: str) -> list[str]:
         with self._lock:
             self._port.reset_input_buffer()
             self._port.write(command.encode("ascii") + COMMAND_TERMINATOR)
@@ -134,8 +137,9 @@ class MicroEpsilonSensor(DisplacementSensor):
             try:
                 return split_answer(reply=reply, command=command)
             except LookupError as exc:
-                raise DeviceError(f"sensor {self.name!r}: ILD1420 rejected {command}: {exc.args[0]}",
-                                  device=self.name) from None
+                # The unit answered: the command was wrong, the line is fine.
+                raise ValidationError(f"sensor {self.name!r}: ILD1420 rejected {command}: {exc.args[0]}",
+                                      field="command") from None
 
     def _read_reply(self, *, command: str) -> bytes:
         """Return the reply to a command; binary values streamed before the echo or after the prompt are dropped."""
@@ -147,20 +151,20 @@ class MicroEpsilonSensor(DisplacementSensor):
             data += self._port.read(max(1, self._port.in_waiting))
         return reply
 
-    def read_raw(self) -> int:
+    def _read_raw(self) -> int:
         """Return the next complete raw value the sensor streams (older buffered values are dropped)."""
         self._port.reset_input_buffer()
         deadline = time.monotonic() + self.timeout_s
         pending = b""
         while True:
-            values, pending = decode_stream(data=pending + self._port.read(3 - len(pending) if pending else 3))
+            values, pending = decode_stream(data=pending + self._port.read(3 - len(pending)))
             if values:
                 return values[0]
             if time.monotonic() >= deadline:
                 raise TimeoutError(f"no measured value from {self.url} in {self.timeout_s:.2f} s")
 
     def _do_read_um(self) -> float:
-        return convert_raw_um(raw=self.read_raw(), range_um=self.range_um)
+        return convert_raw_um(raw=self._read_raw(), range_um=self.range_um)
 
     def _close_port(self) -> None:
         port, self._port = self._port, None
