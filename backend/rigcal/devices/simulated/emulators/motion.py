@@ -1,8 +1,9 @@
 """Motion shared by the stage emulators: each axis runs linearly toward its target on an injectable clock.
 
-Positions are in the controller's native units. A finished (or halted) travel is applied to the wrapped
-VirtualStage in µm, so that a virtual camera looking at that stage sees what the emulated controller did;
-the physics (scale errors, backlash, noise) stays the virtual rig's.
+Positions are in the controller's native units. Whenever the whole stage comes to rest (travel ended or
+halted), the travel since it last rested is applied to the wrapped VirtualStage in µm as one move, so that
+a virtual camera looking at that stage sees what the emulated controller did, with the virtual rig's
+physics (scale errors, backlash, one repeatability draw per move) as for a direct move.
 """
 
 from dataclasses import dataclass
@@ -90,11 +91,13 @@ class MotionModel:
         return stopped
 
     def update(self) -> None:
-        """Apply every finished travel not yet applied to the VirtualStage, as one move."""
+        """Once every axis is at rest, apply the travel not yet applied to the VirtualStage, as one move."""
         now_s = self.clock.now_s()
+        if any(now_s < seg.end_s for seg in self._segments.values()):
+            return
         delta_um = {}
         for axis, seg in self._segments.items():
-            if now_s >= seg.end_s and seg.target != self._applied[axis]:
+            if seg.target != self._applied[axis]:
                 delta_um[axis] = (seg.target - self._applied[axis]) * self.um_per_native[axis]
                 self._applied[axis] = seg.target
         if delta_um and self.stage is not None:

@@ -52,7 +52,9 @@ class ZaberEmulator(StageEmulator):
         return handler(axis, words[1:])
 
     def _names(self, axis: int) -> list[str]:
-        return list(self.axis_names.values()) if axis == 0 else [self.axis_names[axis]]
+        if axis == 0:
+            return list(self.axis_names.values())
+        return [self.axis_names[axis]] if axis in self.axis_names else []
 
     def _busy(self, axis: int) -> bool:
         moving = self.motion.moving_axes()
