@@ -50,20 +50,14 @@ def test_garbled_reply_to_a_query_is_retried_and_persistent_garbage_faults(emu_c
     assert emu_case.stage.fault is not None
 
 
-def test_a_move_whose_acknowledgement_is_lost_is_never_sent_again(emu_case):
-    # Prior answers a move only at its end; its `$` check right behind the move is what gets lost.
-    emu_case.emulator.inject(Fault("no_reply", count=2 if emu_case.driver == "prior" else 1))
+@pytest.mark.parametrize("kind", ["no_reply", "garbled"])
+def test_a_move_whose_acknowledgement_is_lost_or_garbled_is_never_sent_again(emu_case, kind):
+    # Prior answers a move only at its end; its `$` check right behind the move is what gets hit.
+    emu_case.emulator.inject(Fault(kind, count=2 if emu_case.driver == "prior" else 1))
     with pytest.raises(DeviceError):
         emu_case.stage.move_abs(x_um=300.0, y_um=0.0)
     assert len(move_commands(emu_case)) == 1
     assert emu_case.stage.fault is not None
-
-
-def test_a_garbled_move_acknowledgement_faults_without_resending(emu_case):
-    emu_case.emulator.inject(Fault("garbled", count=2 if emu_case.driver == "prior" else 1))
-    with pytest.raises(DeviceError):
-        emu_case.stage.move_abs(x_um=300.0, y_um=0.0)
-    assert len(move_commands(emu_case)) == 1
 
 
 def test_an_error_reply_becomes_a_device_error_with_the_controllers_code(emu_case):
