@@ -8,12 +8,14 @@ from rigcal.devices.drivers.keyence import (
     HEAD_FORMATS,
     KeyenceSensor,
     format_value,
+    open_keyence_line,
     parse_value_um,
 )
 from rigcal.devices.simulated.emulators.base import Fault
 from rigcal.devices.simulated.emulators.keyence import KeyenceEmulator
 from rigcal.devices.simulated.emulators.registry import register_emulator, unregister_emulator
-from rigcal.devices.simulated.emulators.sensor_signal import SensorSignal
+from rigcal.devices.simulated.emulators.sensor_signal import SensorSignal, follow_sensor
+from rigcal.devices.simulated.gauge import GaugeTruth, VirtualGaugeRig
 from rigcal.errors import DeviceError, DeviceStateError, ValidationError
 
 
@@ -190,3 +192,22 @@ def test_configuration_from_a_rig_file_table(line):
 def test_a_port_that_does_not_open_is_a_device_error():
     with pytest.raises(DeviceError, match="cannot open"):
         KeyenceSensor(name="K", port="emu://nobody-here")
+
+
+def test_one_unit_behind_the_gauge_rig_serves_sensors_a_b_c_on_one_line():
+    rig = VirtualGaugeRig(truth=GaugeTruth(noise_sigma_um=0.0), seed=2)
+    rig.move_abs(x_um=1000.0, y_um=-2000.0, z_um=3000.0)
+    emu = KeyenceEmulator(signals=[SensorSignal(source=follow_sensor(sensor=rig.sensors[n])) for n in "ABC"])
+    url = register_emulator(name="keyence-chain", emulator=emu)
+    try:
+        shared = open_keyence_line(port=url, timeout_s=0.1)
+        sensors = [KeyenceSensor.from_config(name=n, config={"driver": "keyence", "amplifier": i}, line=shared)
+                   for i, n in enumerate("ABC")]
+        readings = [s.read_um() for s in sensors]
+        shared.close()
+    finally:
+        unregister_emulator(name="keyence-chain")
+    assert readings == [round(v) for v in rig.read_true_um()]  # 1 µm per digit on an IL-065
+    assert emu.commands == ["SR,00,037", "SR,01,037", "SR,02,037"]
+    with pytest.raises(ValidationError, match="not both"):
+        KeyenceSensor(name="K", port=url, line=shared)

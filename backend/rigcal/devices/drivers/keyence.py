@@ -118,34 +118,51 @@ def parse_m0_reply(*, reply: str, head: str) -> list[float]:
     return [parse_value_um(text=field, head=head) for field in fields[1:]]
 
 
-class KeyenceSensor(DisplacementSensor):
-    """One IL amplifier behind a DL-RS1A; reads P.V. with `SR` (or its field of `M0`), in µm."""
+def open_keyence_line(*, port: str, baud: int = 9600, timeout_s: float = 0.5, retries: int = 2,
+                      device: str = "DL-RS1A") -> SerialTransport:
+    """Open the serial line of one DL-RS1A; the sensors of its amplifiers may share it."""
+    line = SerialTransport(url=port, baud=baud, device=device, command_terminator=COMMAND_TERMINATOR,
+                           reply_terminator=REPLY_TERMINATOR, reply_timeout_s=timeout_s, query_retries=retries)
+    try:
+        line.open()
+    except OSError as exc:  # serial.SerialException is an OSError
+        raise DeviceError(f"{device}: cannot open {port}: {exc}", device=device) from exc
+    return line
 
-    def __init__(self, *, name: str, port: str, baud: int = 9600, amplifier: int = 0, head: str = "IL-065",
-                 command: str = "SR", timeout_s: float = 0.5, retries: int = 2) -> None:
+
+class KeyenceSensor(DisplacementSensor):
+    """One IL amplifier behind a DL-RS1A; reads P.V. with `SR` (or its field of `M0`), in µm.
+
+    Give either a port (the sensor opens its own line) or a line shared with the unit's other amplifiers.
+    """
+
+    def __init__(self, *, name: str, port: str | None = None, line: SerialTransport | None = None,
+                 baud: int = 9600, amplifier: int = 0, head: str = "IL-065", command: str = "SR",
+                 timeout_s: float = 0.5, retries: int = 2) -> None:
         super().__init__(name=name)
         get_head_format(head=head)
         if not 0 <= amplifier <= 99:
             raise ValidationError(f"amplifier id {amplifier} must lie in 0…99", field="amplifier")
         if command not in ("SR", "M0"):
             raise ValidationError(f"command {command!r} must be SR or M0", field="command")
+        if (port is None) == (line is None):
+            raise ValidationError("a Keyence sensor needs a port or a shared line (not both)", field="port")
         self.head, self.amplifier, self.command = head.upper(), amplifier, command
-        self.transport = SerialTransport(url=port, baud=baud, device=name, command_terminator=COMMAND_TERMINATOR,
-                                         reply_terminator=REPLY_TERMINATOR, reply_timeout_s=timeout_s,
-                                         query_retries=retries)
-        try:
-            self.transport.open()
-        except OSError as exc:  # serial.SerialException is an OSError
-            raise DeviceError(f"sensor {name!r}: cannot open {port}: {exc}", device=name) from exc
+        self.transport = line or open_keyence_line(port=port, baud=baud, timeout_s=timeout_s, retries=retries,
+                                                   device=name)
 
     @classmethod
-    def from_config(cls, *, name: str, config: dict) -> "KeyenceSensor":
-        """Build from a rig-file table: {"driver": "keyence", "port", "baud", "amplifier", "head", "command"}."""
-        if "port" not in config:
+    def from_config(cls, *, name: str, config: dict, line: SerialTransport | None = None) -> "KeyenceSensor":
+        """Build from a rig-file table {"driver": "keyence", "port", "baud", "amplifier", "head", "command"}.
+
+        Pass `line` to share one unit's port among the tables that name it.
+        """
+        if "port" not in config and line is None:
             raise ValidationError("a Keyence sensor needs a port", field="port")
-        return cls(name=name, port=str(config["port"]), baud=int(config.get("baud", 9600)),
-                   amplifier=int(config.get("amplifier", 0)), head=str(config.get("head", "IL-065")),
-                   command=str(config.get("command", "SR")), timeout_s=float(config.get("timeout_s", 0.5)))
+        return cls(name=name, port=None if line is not None else str(config["port"]), line=line,
+                   baud=int(config.get("baud", 9600)), amplifier=int(config.get("amplifier", 0)),
+                   head=str(config.get("head", "IL-065")), command=str(config.get("command", "SR")),
+                   timeout_s=float(config.get("timeout_s", 0.5)))
 
     def _parse(self, reply: str) -> float:
         """Return the reading of a reply; an error reply is a DeviceError (not retried), garbage a ValueError."""
