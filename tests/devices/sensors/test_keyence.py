@@ -19,7 +19,7 @@ from rigcal.devices.simulated.gauge import GaugeTruth, VirtualGaugeRig
 from rigcal.errors import DeviceError, DeviceStateError, ValidationError
 
 
-def fixed(*values_um: float) -> list[SensorSignal]:
+def make_signals(*values_um: float) -> list[SensorSignal]:
     """Return noise-free signals at fixed distances."""
     return [SensorSignal(source=lambda v=v: v) for v in values_um]
 
@@ -49,7 +49,7 @@ def ask(emulator: KeyenceEmulator, data: bytes) -> bytes:
 
 
 def test_emulator_answers_byte_for_byte():
-    emu = KeyenceEmulator(signals=fixed(1234.4, -5.0, 99_000.0))
+    emu = KeyenceEmulator(signals=make_signals(1234.4, -5.0, 99_000.0))
     assert ask(emu, b"SR,00,037\r\n") == b"SR,00,037,+01.234\r\n"
     assert ask(emu, b"SR,01,038\r") == b"SR,01,038,-00.005\r\n"  # CR alone is accepted too
     assert ask(emu, b"M0\r\n") == b"M0,+01.234,-00.005,+99.000\r\n"
@@ -61,7 +61,7 @@ def test_emulator_answers_byte_for_byte():
 
 
 def test_emulator_prints_resetting_and_over_range():
-    emu = KeyenceEmulator(signals=fixed(0.0, math.nan, -2000.0), range_um=1500.0)
+    emu = KeyenceEmulator(signals=make_signals(0.0, math.nan, -2000.0), range_um=1500.0)
     emu.resetting.add(0)
     assert ask(emu, b"M0\r\n") == b"M0,-99.998,+FFFFFFF,-FFFFFFF\r\n"
 
@@ -96,14 +96,14 @@ def test_format_and_parse_round_trip_every_head():
 
 
 def test_driver_sends_exact_commands_for_its_amplifier(line):
-    emu = KeyenceEmulator(signals=fixed(10.0, -20.0, 30.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0, -20.0, 30.0))
     assert line(emu, amplifier=2).read_um() == 30.0
     assert line(emu, amplifier=1, command="M0").read_um() == -20.0
     assert bytes(emu.received) == b"SR,02,037\r\nM0\r\n"
 
 
 def test_resetting_amplifier_reads_out_of_range_without_fault(line):
-    emu = KeyenceEmulator(signals=fixed(10.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0))
     sensor = line(emu)
     emu.resetting.add(0)
     with pytest.raises(DeviceError, match="out of range"):
@@ -116,7 +116,7 @@ def test_resetting_amplifier_reads_out_of_range_without_fault(line):
 @pytest.mark.parametrize("code, meaning", [("00", "invalid command"), ("22", "parameter error"),
                                            ("29", "communication error"), ("65", "ID number error")])
 def test_error_reply_is_a_device_error_naming_the_code(line, code, meaning):
-    emu = KeyenceEmulator(signals=fixed(10.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0))
     sensor = line(emu)
     emu.inject(Fault("error", code=code))
     with pytest.raises(DeviceError, match=f"rejected SR: error {code} \\({meaning}\\)"):
@@ -126,16 +126,16 @@ def test_error_reply_is_a_device_error_naming_the_code(line, code, meaning):
 
 
 def test_unknown_amplifier_is_reported_by_the_unit(line):
-    sensor = line(KeyenceEmulator(signals=fixed(10.0)), amplifier=4)
+    sensor = line(KeyenceEmulator(signals=make_signals(10.0)), amplifier=4)
     with pytest.raises(DeviceError, match="error 65 \\(ID number error\\)"):
         sensor.read_um()
-    m0 = line(KeyenceEmulator(signals=fixed(10.0)), amplifier=4, command="M0")
+    m0 = line(KeyenceEmulator(signals=make_signals(10.0)), amplifier=4, command="M0")
     with pytest.raises(DeviceError, match="M0 lists 1 amplifiers"):
         m0.read_um()
 
 
 def test_one_garbled_reply_is_retried_and_persistent_garbage_faults(line):
-    emu = KeyenceEmulator(signals=fixed(10.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0))
     sensor = line(emu)
     emu.inject(Fault("garbled"))
     assert sensor.read_um() == 10.0
@@ -148,7 +148,7 @@ def test_one_garbled_reply_is_retried_and_persistent_garbage_faults(line):
 
 
 def test_no_reply_faults_after_the_bounded_retries(line):
-    emu = KeyenceEmulator(signals=fixed(10.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0))
     sensor = line(emu)
     emu.inject(Fault("no_reply", count=3))
     with pytest.raises(DeviceError, match="no reply to 'SR,00,037'"):
@@ -157,7 +157,7 @@ def test_no_reply_faults_after_the_bounded_retries(line):
 
 
 def test_disconnect_faults_and_reconnect_reopens_the_port(line):
-    emu = KeyenceEmulator(signals=fixed(10.0))
+    emu = KeyenceEmulator(signals=make_signals(10.0))
     sensor = line(emu)
     emu.disconnect()
     with pytest.raises(DeviceError, match="disconnected"):
@@ -170,7 +170,7 @@ def test_disconnect_faults_and_reconnect_reopens_the_port(line):
 
 
 def test_configuration_from_a_rig_file_table(line):
-    emu = KeyenceEmulator(signals=fixed(1.0, 2.0), head="IL-300")
+    emu = KeyenceEmulator(signals=make_signals(1.0, 2.0), head="IL-300")
     url = register_emulator(name="keyence-config", emulator=emu)
     try:
         sensor = KeyenceSensor.from_config(name="K", config={"driver": "keyence", "port": url, "baud": 9600,

@@ -24,7 +24,7 @@ GETINFO_REPLY = (b"GETINFO\r\nName: ILD1420-10\r\nSerial: 10000001\r\nOption: 00
 TEN_MM_UM = Fraction(10000)
 
 
-def steady(distance_um: float, **emulator_args) -> MicroEpsilonEmulator:
+def make_steady_emulator(distance_um: float, **emulator_args) -> MicroEpsilonEmulator:
     """Return an emulator reading a fixed distance without noise."""
     return MicroEpsilonEmulator(signal=SensorSignal(source=lambda: distance_um), **emulator_args)
 
@@ -76,7 +76,7 @@ def test_raw_values_outside_643_to_64877_are_errors(raw):
 
 
 def test_emulator_answers_getinfo_byte_for_byte_between_streamed_values():
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     emu.feed(b"GETINFO\r")
     value = encode_value(raw=32760)
     # The value in flight when the command arrives comes first; the stream goes on after the prompt.
@@ -85,9 +85,9 @@ def test_emulator_answers_getinfo_byte_for_byte_between_streamed_values():
 
 
 def test_emulator_errors_and_settings():
-    emu = steady(5000.0, range_mm="25.00", model="ILD1420-25")
+    emu = make_steady_emulator(5000.0, range_mm="25.00", model="ILD1420-25")
     emu.feed(b"OUTPUT NONE\r")
-    assert emu.read_available() == encode_value(raw=emu.raw_for(distance_um=5000.0)) + b"OUTPUT NONE\r\n->"
+    assert emu.read_available() == encode_value(raw=emu.compute_raw(distance_um=5000.0)) + b"OUTPUT NONE\r\n->"
     emu.feed(b"FOO\r")
     assert emu.read_available() == b"FOO\r\nE200 Unknown command\r\n->"
     emu.feed(b"MEASRATE 3\r")
@@ -104,17 +104,17 @@ def test_measuring_range_is_read_from_getinfo():
 
 
 def test_driver_opens_with_getinfo_and_converts_with_the_range_it_read(line):
-    emu = steady(12345.0, range_mm="25.00", model="ILD1420-25")
+    emu = make_steady_emulator(12345.0, range_mm="25.00", model="ILD1420-25")
     sensor = line(emu)
     assert emu.commands == ["GETINFO"] and bytes(emu.received) == b"GETINFO\r"
     assert sensor.model == "ILD1420-25" and sensor.range_um == 25000
-    raw = emu.raw_for(distance_um=12345.0)
+    raw = emu.compute_raw(distance_um=12345.0)
     assert sensor.read_um() == convert_raw_um(raw=raw, range_um=Fraction(25000))
     assert sensor.read_um() == pytest.approx(12345.0, abs=25000 * 102 / 65520 / 2)  # half a raw step
 
 
 def test_a_lost_byte_costs_one_value_not_the_reading(line):
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     sensor = line(emu)
     emu.inject_stream(kind="lose_byte", count=2)
     assert sensor.read_um() == 5000.0
@@ -122,7 +122,7 @@ def test_a_lost_byte_costs_one_value_not_the_reading(line):
 
 
 def test_error_value_reads_out_of_range_without_fault(line):
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     sensor = line(emu)
     emu.inject_stream(kind="error_value", count=3)
     with pytest.raises(DeviceError, match="out of range"):
@@ -132,14 +132,14 @@ def test_error_value_reads_out_of_range_without_fault(line):
 
 @pytest.mark.parametrize("distance_um", [-1.0, 10_000.5, math.nan])
 def test_outside_the_measuring_range_the_emulator_sends_an_error_value(line, distance_um):
-    emu = steady(distance_um)
+    emu = make_steady_emulator(distance_um)
     with pytest.raises(DeviceError, match="out of range"):
         line(emu).read_um()
     assert emu.sent_values[-1] == ERROR_RAW
 
 
 def test_command_error_reply_is_rejected_without_fault(line):
-    sensor = line(steady(5000.0))
+    sensor = line(make_steady_emulator(5000.0))
     with pytest.raises(ValidationError, match="rejected FOO: E200 Unknown command"):
         sensor.send_command(command="FOO")
     assert sensor.fault is None
@@ -147,14 +147,14 @@ def test_command_error_reply_is_rejected_without_fault(line):
 
 
 def test_getinfo_rejected_at_open_is_a_device_error(line):
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     emu.inject(Fault("error", code="123"))
     with pytest.raises(DeviceError, match="cannot open ILD1420 .*E123 Injected error"):
         line(emu)
 
 
 def test_a_silent_stream_faults_and_reconnect_recovers(line):
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     sensor = line(emu)
     emu.inject_stream(kind="silent", count=10**6)
     with pytest.raises(DeviceError, match="no measured value"):
@@ -168,15 +168,15 @@ def test_a_silent_stream_faults_and_reconnect_recovers(line):
 
 
 def test_no_answer_to_getinfo_or_a_dead_line_fails_to_open(line):
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     emu.inject(Fault("no_reply"))
     with pytest.raises(DeviceError, match="cannot open ILD1420 .*no reply to 'GETINFO'"):
         line(emu)
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     emu.inject(Fault("garbled"))
     with pytest.raises(DeviceError, match="cannot open"):
         line(emu)
-    emu = steady(5000.0)
+    emu = make_steady_emulator(5000.0)
     sensor = line(emu)
     emu.disconnect()
     with pytest.raises(DeviceError, match="disconnected"):
@@ -187,7 +187,7 @@ def test_no_answer_to_getinfo_or_a_dead_line_fails_to_open(line):
 
 
 def test_configuration_from_a_rig_file_table():
-    url = register_emulator(name="ild-config", emulator=steady(5000.0))
+    url = register_emulator(name="ild-config", emulator=make_steady_emulator(5000.0))
     try:
         sensor = MicroEpsilonSensor.from_config(name="E", config={"driver": "microepsilon", "port": url,
                                                                    "baud": 921600})

@@ -153,10 +153,7 @@ class KeyenceSensor(DisplacementSensor):
 
     @classmethod
     def from_config(cls, *, name: str, config: dict, line: SerialTransport | None = None) -> "KeyenceSensor":
-        """Build from a rig-file table {"driver": "keyence", "port", "baud", "amplifier", "head", "command"}.
-
-        Pass `line` to share one unit's port among the tables that name it.
-        """
+        """Build from a rig-file table {"driver": "keyence", "port", "baud", "amplifier", "head"} (or a shared line)."""
         if "port" not in config and line is None:
             raise ValidationError("a Keyence sensor needs a port", field="port")
         return cls(name=name, port=None if line is not None else str(config["port"]), line=line,

@@ -29,11 +29,9 @@ def encode_value(*, raw: int) -> bytes:
 
 
 def decode_stream(*, data: bytes) -> tuple[list[int], bytes]:
-    """Return the raw values of complete L, M, H triples and the unfinished tail; stray bytes are skipped.
-
-    After a lost byte the markers no longer follow L, M, H; decoding resumes at the next L byte, so one
-    loss costs at most the value it hit.
-    """
+    """Return the raw values of complete L, M, H triples and the unfinished tail, skipping stray bytes."""
+    # After a lost byte the markers no longer run L, M, H; decoding resumes at the next L byte, so one
+    # loss costs at most the value it hit.
     values, start = [], None  # start: index of the L byte of the triple being read
     for i, byte in enumerate(data):
         marker = byte >> 6
@@ -50,10 +48,8 @@ def decode_stream(*, data: bytes) -> tuple[list[int], bytes]:
 
 
 def convert_raw_um(*, raw: int, range_um: Fraction) -> float:
-    """Return the distance in µm from the start of the measuring range, exactly (nan for an error value).
-
-    d[mm] = (102·x/65520 − 1)·MR/100, so d[µm] = (102·x − 65520)·MR[µm] / 6552000.
-    """
+    """Return the distance in µm from the start of the measuring range, exactly (nan for an error value)."""
+    # d[mm] = (102·x/65520 − 1)·MR/100, so d[µm] = (102·x − 65520)·MR[µm] / 6552000: one rounding, at the end.
     if not VALID_MIN <= raw <= VALID_MAX:
         return math.nan
     return float(Fraction(102 * raw - 65520) * range_um / 6552000)
@@ -81,10 +77,7 @@ def find_answer(*, data: bytes, command: str) -> bytes | None:
 
 
 def split_answer(*, reply: bytes, command: str) -> list[str]:
-    """Return the answer lines of a reply (echo, lines, prompt).
-
-    Raises ValueError when a line is not text, LookupError on an `E<ddd>` error line.
-    """
+    """Return the answer lines of a reply (echo, lines, prompt); LookupError on `E<ddd>`, ValueError if not text."""
     text = reply[len(command):-len(PROMPT)].decode("ascii")
     lines = [line for line in re.split(r"\r\n|\r|\n", text) if line.strip()]
     for line in lines:

@@ -35,7 +35,7 @@ class KeyenceEmulator(LineEmulator):
         with self._lock:
             self.connected = False
 
-    def value_text(self, *, amplifier: int) -> str:
+    def print_value(self, *, amplifier: int) -> str:
         """Return an amplifier's P.V. as the unit prints it."""
         if amplifier in self.resetting:
             return self.format.resetting
@@ -55,7 +55,7 @@ class KeyenceEmulator(LineEmulator):
         if name == "M0":
             if len(fields) != 1:
                 return self.error_reply(name, "21")
-            values = ",".join(self.value_text(amplifier=i) for i in range(len(self.signals)))
+            values = ",".join(self.print_value(amplifier=i) for i in range(len(self.signals)))
             return f"M0,{values}\r\n".encode()
         if name == "SR":
             return self._read_one(fields)
@@ -72,4 +72,4 @@ class KeyenceEmulator(LineEmulator):
             return self.error_reply("SR", "65")
         if data not in _DATA_VALUES:
             return self.error_reply("SR", "22")  # other data numbers are not emulated
-        return f"SR,{ident},{data},{self.value_text(amplifier=int(ident))}\r\n".encode()
+        return f"SR,{ident},{data},{self.print_value(amplifier=int(ident))}\r\n".encode()

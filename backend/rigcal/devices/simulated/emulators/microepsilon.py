@@ -55,7 +55,7 @@ class MicroEpsilonEmulator(LineEmulator):
         with self._lock:
             self.connected = False
 
-    def raw_for(self, *, distance_um: float) -> int:
+    def compute_raw(self, *, distance_um: float) -> int:
         """Return the raw value the sensor sends for a distance (ERROR_RAW out of range)."""
         if not math.isfinite(distance_um):
             return ERROR_RAW
@@ -66,7 +66,10 @@ class MicroEpsilonEmulator(LineEmulator):
         """Return the next streamed value (one per poll) while the output is RS422."""
         if self.output != "RS422" or self._take_stream_fault("silent"):
             return b""
-        raw = ERROR_RAW if self._take_stream_fault("error_value") else self.raw_for(distance_um=self.signal.sample_um())
+        if self._take_stream_fault("error_value"):
+            raw = ERROR_RAW
+        else:
+            raw = self.compute_raw(distance_um=self.signal.sample_um())
         self.sent_values.append(raw)
         frame = encode_value(raw=raw)
         # A lost byte: the M byte vanishes, so the host sees L, H and must resynchronise on the markers.

@@ -25,10 +25,8 @@ class SensorSignal:
 
 
 def follow_sensor(*, sensor: DisplacementSensor, offset_um: float = 0.0) -> Callable[[], float]:
-    """Return a source reading another sensor (a virtual gauge sensor: true distance plus its noise) + offset.
-
-    An out-of-range reading of that sensor becomes nan, so that the emulator reports it in its own protocol.
-    """
+    """Return a source that reads another sensor (a virtual gauge sensor) plus an offset; out of range is nan."""
+    # nan, so that each emulator reports the missing return in its own protocol.
     def read_um() -> float:
         try:
             return sensor.read_um() + offset_um
