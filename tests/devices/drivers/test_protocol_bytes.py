@@ -3,7 +3,10 @@
 import pytest
 
 from rigcal.devices.clock import SimClock
+from rigcal.devices.drivers import build_stage
 from rigcal.devices.drivers.zaber import parse_zaber_reply
+from rigcal.devices.interfaces import AxisLimits, StageLimits
+from rigcal.devices.simulated.emulators.serve import serve_emulator
 from tests.devices.drivers.conftest import build_case, make_emulator
 
 
@@ -146,3 +149,48 @@ def test_zaber_reply_parser_reads_the_fixed_fields_and_message_ids():
     for bad in ("#01 0 info", "@01 1 MAYBE IDLE -- 0", "@01 1 OK"):
         with pytest.raises(ValueError):
             parse_zaber_reply(bad)
+
+
+XYZ_LIMITS = StageLimits(x=AxisLimits(-5000.0, 5000.0), y=AxisLimits(-5000.0, 5000.0), z=AxisLimits(-500.0, 500.0))
+
+
+def xyz_stage(request, *, driver: str, emulator, axes: dict):
+    """Return a connected XYZ driver on an emulator in process."""
+    served = serve_emulator(emulator=emulator, over="emu", name=f"xyz-{driver}-{id(emulator)}")
+    request.addfinalizer(served.stop)
+    config = {"driver": driver, "port": served.url, "axes": axes, "reply_timeout_s": 0.15}
+    stage = build_stage(config=config, name=f"{driver}-xyz", limits=XYZ_LIMITS, clock=emulator.clock)
+    request.addfinalizer(stage.transport.close)
+    return stage
+
+
+@pytest.mark.parametrize("driver", ["asi", "prior"])
+def test_z_axis_moves_and_reads_back(request, driver):
+    clock = SimClock()
+    if driver == "asi":
+        emulator = make_emulator(driver="asi", clock=clock, axes=("x", "y", "z"))
+        axes = {"x": {}, "y": {}, "z": {"sign": -1}}
+    else:
+        emulator = make_emulator(driver="prior", clock=clock, has_z=True)
+        axes = {"x": {}, "y": {}, "z": {"sign": -1, "um_per_step": "0.1"}}
+    stage = xyz_stage(request, driver=driver, emulator=emulator, axes=axes)
+    start = len(emulator.received)
+    stage.move_abs(x_um=10.0, y_um=20.0, z_um=-12.3, wait=False)
+    expected = {"asi": b"M X=100 Y=200 Z=123\r", "prior": b"G,250,500\r$\rPZ\rU,123\r$\r"}[driver]
+    assert bytes(emulator.received[start:]) == expected
+    stage.wait()
+    assert stage.position().z_um == -12.3
+    stage.move_rel(dx_um=0.0, dy_um=0.0, dz_um=2.0)
+    assert stage.position().z_um == -10.3
+    assert emulator.native_position("z") == 103
+
+
+@pytest.mark.parametrize("driver,expected", [("asi", b"! X Y\r"), ("prior", b"SIS\r$\r"),
+                                             ("zaber", b"/1 1 home\n/1 2 home\n")])
+def test_home_sends_the_homing_command_and_waits_for_it(request, driver, expected):
+    case = build_case(kind=f"{driver}-emu", request=request)
+    case.stage.move_abs(x_um=300.0, y_um=-200.0)
+    start = len(case.emulator.received)
+    case.stage.home()
+    assert bytes(case.emulator.received[start:]).startswith(expected)
+    assert (case.stage.position().x_um, case.stage.position().y_um) == (0.0, 0.0)
