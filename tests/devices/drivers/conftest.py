@@ -47,7 +47,7 @@ class StageCase:
 
     def native(self, *, axis: str) -> float:
         """Return the emulator's own position of an axis, in native units."""
-        return self.emulator.native_position(axis)
+        return self.emulator.read_native_position(axis)
 
     def sent(self) -> bytes:
         """Return every byte the emulator has received."""

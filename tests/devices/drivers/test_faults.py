@@ -73,12 +73,12 @@ def test_an_error_reply_becomes_a_device_error_with_the_controllers_code(emu_cas
                                          ("zaber", "rejected '/1 1 move abs 4199': BADDATA")])
 def test_the_controllers_own_range_check_is_reported(request, driver, text):
     small = {"asi": {"range_units": 1000.0}, "prior": {"range_steps": 2500.0},
-             "zaber": {"limit_min": -2000, "limit_max": 2000}}[driver]
+             "zaber": {"limit_min_usteps": -2000, "limit_max_usteps": 2000}}[driver]
     case = build_case(kind=f"{driver}-emu", request=request, emulator_kwargs=small)
     with pytest.raises(DeviceError) as err:
         case.stage.move_abs(x_um=200.0, y_um=0.0)  # inside our soft limits, beyond the controller's travel
     assert text in err.value.message
-    assert case.emulator.native_position("x") == 0
+    assert case.emulator.read_native_position("x") == 0
 
 
 def test_disconnect_in_the_middle_of_a_move_faults_the_stage(driver_case):

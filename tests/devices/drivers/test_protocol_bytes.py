@@ -30,7 +30,7 @@ ASI_BYTES = [
     (lambda s: s.is_moving(), b"/\r"),
     (lambda s: s.set_speed(speed_um_s=1500.0), b"S X=1.500000 Y=1.500000\r"),
     (lambda s: s.halt(), b"HALT\r"),
-    (lambda s: s.speed_um_s(), b"S X?\rS Y?\r"),
+    (lambda s: s.read_speed_um_s(), b"S X?\rS Y?\r"),
 ]
 PRIOR_BYTES = [
     (lambda s: s.move_abs(x_um=1234.5, y_um=10.0, wait=False), b"G,30862,-250\r$\r"),
@@ -39,7 +39,7 @@ PRIOR_BYTES = [
     (lambda s: s.is_moving(), b"$\r"),
     (lambda s: s.set_speed(speed_um_s=1000.0), b"SMS,50\r"),
     (lambda s: s.halt(), b"K\r"),
-    (lambda s: s.speed_percent(), b"SMS\r"),
+    (lambda s: s.read_speed_percent(), b"SMS\r"),
 ]
 ZABER_BYTES = [
     (lambda s: s.move_abs(x_um=1234.5, y_um=10.0, wait=False), b"/1 1 move abs 25921\n/1 2 move abs -210\n"),
@@ -142,13 +142,13 @@ def test_zaber_emulator_answers_byte_for_byte():
 
 
 def test_zaber_reply_parser_reads_the_fixed_fields_and_message_ids():
-    reply = parse_zaber_reply("@01 1 12 OK IDLE NI 0")
+    reply = parse_zaber_reply(line="@01 1 12 OK IDLE NI 0")
     assert (reply.address, reply.axis, reply.accepted, reply.busy, reply.warning, reply.data) == \
         (1, 1, True, False, "NI", "0")
-    assert parse_zaber_reply("@01 0 RJ IDLE -- BADCOMMAND").accepted is False
+    assert parse_zaber_reply(line="@01 0 RJ IDLE -- BADCOMMAND").accepted is False
     for bad in ("#01 0 info", "@01 1 MAYBE IDLE -- 0", "@01 1 OK"):
         with pytest.raises(ValueError):
-            parse_zaber_reply(bad)
+            parse_zaber_reply(line=bad)
 
 
 XYZ_LIMITS = StageLimits(x=AxisLimits(-5000.0, 5000.0), y=AxisLimits(-5000.0, 5000.0), z=AxisLimits(-500.0, 500.0))
@@ -182,7 +182,7 @@ def test_z_axis_moves_and_reads_back(request, driver):
     assert stage.position().z_um == -12.3
     stage.move_rel(dx_um=0.0, dy_um=0.0, dz_um=2.0)
     assert stage.position().z_um == -10.3
-    assert emulator.native_position("z") == 103
+    assert emulator.read_native_position("z") == 103
 
 
 @pytest.mark.parametrize("driver,expected", [("asi", b"! X Y\r"), ("prior", b"SIS\r$\r"),

@@ -5,7 +5,7 @@ Native unit 0.1 µm (sent as whole units); speed in mm/s. Sources for every comm
 
 from fractions import Fraction
 
-from rigcal.devices.drivers.base import AxisScale, SerialStage, parse_axis_sign, transport_from_config
+from rigcal.devices.drivers.base import AxisScale, SerialStage, make_transport, parse_axis_sign
 from rigcal.devices.interfaces import Position, StageLimits
 from rigcal.devices.transport import SerialTransport
 from rigcal.errors import DeviceError, ValidationError
@@ -91,7 +91,7 @@ class AsiStage(SerialStage):
         speed_mm_s = speed_um_s / 1000.0
         self._command("S " + " ".join(f"{a.upper()}={speed_mm_s:.6f}" for a in self.axes))
 
-    def speed_um_s(self) -> dict[str, float]:
+    def read_speed_um_s(self) -> dict[str, float]:
         """Return each axis's speed setting in µm/s (`S X?` → `:A X=<mm/s>`)."""
         return {a: self._call(self._query, f"S {a.upper()}?", lambda p: float(p.split("=", 1)[1]) * 1000.0)
                 for a in self.axes}
@@ -106,6 +106,6 @@ def build_asi_stage(*, config: dict, name: str, limits: StageLimits, clock=None)
     signs = {a: parse_axis_sign(table=axes.get(a, {}), axis=a) for a in ("x", "y", "z") if a in axes}
     if "z" in signs and limits.z is None:
         raise ValidationError("axes.z is configured but the limits have no z", field="axes.z")
-    transport = transport_from_config(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
-                                      reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
+    transport = make_transport(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
+                               reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
     return AsiStage(name=name, limits=limits, transport=transport, signs=signs, clock=clock)

@@ -30,7 +30,7 @@ class AxisScale:
         return round(self.sign * Fraction(um) / self.um_per_unit)
 
 
-def transport_from_config(*, config: dict, device: str, command_terminator: bytes, reply_terminator: bytes,
+def make_transport(*, config: dict, device: str, command_terminator: bytes, reply_terminator: bytes,
                           default_baud: int) -> SerialTransport:
     """Return the transport a config dict names (`port`, `baud`, optional `reply_timeout_s`, `query_retries`)."""
     if "port" not in config:

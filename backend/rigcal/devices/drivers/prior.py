@@ -8,7 +8,7 @@ with the controller's own resolution (`RES,s`), read at connect. Sources: docs/d
 
 from fractions import Fraction
 
-from rigcal.devices.drivers.base import AxisScale, SerialStage, parse_axis_sign, transport_from_config
+from rigcal.devices.drivers.base import AxisScale, SerialStage, make_transport, parse_axis_sign
 from rigcal.devices.interfaces import Position, StageLimits
 from rigcal.devices.transport import SerialTransport
 from rigcal.errors import DeviceError, ValidationError
@@ -136,7 +136,7 @@ class PriorStage(SerialStage):
                                   field="speed_um_s")
         self._setting(f"SMS,{percent}")
 
-    def speed_percent(self) -> int:
+    def read_speed_percent(self) -> int:
         """Return the maximum-speed setting in % (`SMS`)."""
         return self._call(self._query, "SMS", lambda r: int(r.strip()))
 
@@ -149,8 +149,8 @@ def build_prior_stage(*, config: dict, name: str, limits: StageLimits, clock=Non
     axes = config.get("axes", {"x": {}, "y": {}})
     signs = {a: parse_axis_sign(table=axes.get(a, {}), axis=a) for a in ("x", "y", "z") if a in axes}
     z_step = axes.get("z", {}).get("um_per_step")
-    transport = transport_from_config(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
-                                      reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
+    transport = make_transport(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
+                               reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
     return PriorStage(name=name, limits=limits, transport=transport, signs=signs,
                       um_per_step_z=None if z_step is None else str(z_step),
                       max_speed_um_s=float(config.get("max_speed_um_s", 2000.0)), clock=clock)

@@ -7,7 +7,7 @@ Rejections (`RJ`) become DeviceError with Zaber's reason. Sources: docs/devices.
 from dataclasses import dataclass
 from fractions import Fraction
 
-from rigcal.devices.drivers.base import AxisScale, SerialStage, parse_axis_sign, transport_from_config
+from rigcal.devices.drivers.base import AxisScale, SerialStage, make_transport, parse_axis_sign
 from rigcal.devices.interfaces import Position, StageLimits
 from rigcal.devices.transport import SerialTransport
 from rigcal.errors import DeviceError, ValidationError
@@ -29,7 +29,7 @@ class ZaberReply:
     data: str
 
 
-def parse_zaber_reply(line: str) -> ZaberReply:
+def parse_zaber_reply(*, line: str) -> ZaberReply:
     """Parse a reply line; anything malformed raises ValueError."""
     if not line.startswith("@"):
         raise ValueError(f"not a Zaber reply: {line!r}")
@@ -71,7 +71,7 @@ class ZaberStage(SerialStage):
         command = f"/{wire.address} {wire.number}" + (f" {words}" if words else "")
 
         def parse(line: str) -> ZaberReply:
-            reply = parse_zaber_reply(line)
+            reply = parse_zaber_reply(line=line)
             if (reply.address, reply.axis) != (wire.address, wire.number):
                 raise ValueError(f"reply {line!r} is not from {wire.address} {wire.number}")
             if not reply.accepted:
@@ -131,6 +131,6 @@ def build_zaber_stage(*, config: dict, name: str, limits: StageLimits, clock=Non
             raise ValidationError(f"axes.{axis}.um_per_microstep is required", field=f"axes.{axis}.um_per_microstep")
         wiring[axis] = ZaberAxis(int(table.get("address", 1)), int(table.get("axis", DEFAULT_AXIS_NUMBERS[axis])))
         scales[axis] = AxisScale(um_per_unit=Fraction(str(step)), sign=parse_axis_sign(table=table, axis=axis))
-    transport = transport_from_config(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
-                                      reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
+    transport = make_transport(config=config, device=name, command_terminator=COMMAND_TERMINATOR,
+                               reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
     return ZaberStage(name=name, limits=limits, transport=transport, wiring=wiring, scales=scales, clock=clock)

@@ -41,7 +41,7 @@ class AsiEmulator(StageEmulator):
         return _reply(ERR_UNKNOWN) if handler is None else handler(rest.split())
 
     def _status(self, _args: list[str]) -> bytes:
-        return b"B\r\n" if self.motion.moving_axes() else b"N\r\n"
+        return b"B\r\n" if self.motion.find_moving_axes() else b"N\r\n"
 
     def _targets(self, args: list[str], *, relative: bool) -> dict[str, float] | bytes:
         if not args:
@@ -59,7 +59,7 @@ class AsiEmulator(StageEmulator):
             except ValueError:
                 return _reply(ERR_MISSING)
             targets[axis] = value + (self.motion.target(axis) if relative else 0.0)
-        if not all(self.in_range(a, v) for a, v in targets.items()):
+        if not all(self.is_in_range(a, v) for a, v in targets.items()):
             return _reply(ERR_RANGE)
         return targets
 

@@ -61,7 +61,7 @@ class MotionModel:
         """Return an axis's current target, in native units."""
         return self._segments[axis].target
 
-    def moving_axes(self) -> list[str]:
+    def find_moving_axes(self) -> list[str]:
         """Return the axes still travelling."""
         now_s = self.clock.now_s()
         self.update()

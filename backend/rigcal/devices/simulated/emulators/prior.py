@@ -47,7 +47,7 @@ class PriorEmulator(StageEmulator):
     def tick(self) -> bytes:
         """Emit `R` for every move the clock has finished, and start the next queued one."""
         out = b""
-        while self._active and not self.motion.moving_axes():
+        while self._active and not self.motion.find_moving_axes():
             out += b"R\r"
             if self._queue:
                 self.motion.start(self._queue.pop(0), t0_s=self.motion.end_s())
@@ -76,7 +76,7 @@ class PriorEmulator(StageEmulator):
         return f"{self.compatibility}\r".encode()
 
     def _queue_move(self, targets: dict[str, float]) -> bytes | None:
-        if not all(self.in_range(a, v) for a, v in targets.items()):
+        if not all(self.is_in_range(a, v) for a, v in targets.items()):
             return _error(ERR_RANGE)
         if len(self._queue) >= QUEUE_DEPTH:
             return _error(ERR_QUEUE_FULL)
@@ -122,7 +122,7 @@ class PriorEmulator(StageEmulator):
         return f"{round(self.motion.position(axis))}\r".encode()
 
     def _busy(self, _verb: str, _args: list[str]) -> bytes:
-        mask = sum(_AXIS_BITS[a] for a in self.motion.moving_axes())
+        mask = sum(_AXIS_BITS[a] for a in self.motion.find_moving_axes())
         return f"{mask}\r".encode()
 
     def _speed(self, _verb: str, args: list[str]) -> bytes:

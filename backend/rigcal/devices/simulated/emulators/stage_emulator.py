@@ -29,7 +29,7 @@ class StageEmulator(LineEmulator):
                                   stage=self.stage)
         self.range_native = dict(range_native)
 
-    def in_range(self, axis: str, value: float) -> bool:
+    def is_in_range(self, axis: str, value: float) -> bool:
         """Return whether a native target lies inside the controller's travel range."""
         lo, hi = self.range_native[axis]
         return lo <= value <= hi
@@ -38,7 +38,7 @@ class StageEmulator(LineEmulator):
         """Return when the motion in progress ends."""
         return self.motion.end_s()
 
-    def native_position(self, axis: str) -> float:
+    def read_native_position(self, axis: str) -> float:
         """Return an axis's position now, in native units (for tests)."""
         with self._lock:
             return self.motion.position(axis)

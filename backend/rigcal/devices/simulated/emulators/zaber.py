@@ -15,14 +15,14 @@ class ZaberEmulator(StageEmulator):
     """One Zaber device (address) with numbered axes, e.g. an X-MCB2 driving two linear stages."""
 
     def __init__(self, *, clock, address: int = 1, axes: tuple[str, ...] = ("x", "y"),
-                 um_per_microstep: str = "0.047625", limit_min: int = -500_000, limit_max: int = 500_000,
+                 um_per_microstep: str = "0.047625", limit_min_usteps: int = -500_000, limit_max_usteps: int = 500_000,
                  maxspeed: int = 153_600, stage=None) -> None:
         self.address = address
         self.axis_names = dict(enumerate(axes, start=1))
         scale = float(Fraction(um_per_microstep))
         super().__init__(clock=clock, um_per_native={a: scale for a in axes},
                          speed_per_s={a: maxspeed / SPEED_UNIT_PER_USTEP_S for a in axes},
-                         range_native={a: (limit_min, limit_max) for a in axes}, stage=stage)
+                         range_native={a: (limit_min_usteps, limit_max_usteps) for a in axes}, stage=stage)
 
     def is_move(self, command: str) -> bool:
         """Return whether a command starts motion."""
@@ -57,7 +57,7 @@ class ZaberEmulator(StageEmulator):
         return [self.axis_names[axis]] if axis in self.axis_names else []
 
     def _busy(self, axis: int) -> bool:
-        moving = self.motion.moving_axes()
+        moving = self.motion.find_moving_axes()
         return any(name in moving for name in self._names(axis))
 
     def _line(self, axis: int, flag: str, data: str) -> bytes:
@@ -73,7 +73,7 @@ class ZaberEmulator(StageEmulator):
             return self._line(axis, "RJ", "BADDATA")
         names = self._names(axis)
         targets = {n: value + (self.motion.target(n) if words[0] == "rel" else 0) for n in names}
-        if not all(self.in_range(n, v) for n, v in targets.items()):
+        if not all(self.is_in_range(n, v) for n, v in targets.items()):
             return self._line(axis, "RJ", "BADDATA")
         self.motion.start(targets)
         return self._line(axis, "OK", "0")
