@@ -1,0 +1,39 @@
+"""Statistics of single-shot (click-to-centre) residuals, per model."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+WITHIN_UM = 0.2  # "within 0.2 µm" counts Euclidean residuals ≤ this (DESIGN.md, Conventions)
+
+
+@dataclass(frozen=True)
+class SingleShotStats:
+    """Residual statistics (µm) of n located trials; `unmatched` trials whose feature was not found."""
+
+    n: int
+    unmatched: int
+    max_um: float | None
+    mean_um: float | None
+    median_um: float | None
+    within_0p2_share: float | None
+    max_abs_dx_um: float | None
+    max_abs_dy_um: float | None
+    mean_abs_dx_um: float | None
+    mean_abs_dy_um: float | None
+
+
+def summarise_residuals(*, dx_um, dy_um) -> SingleShotStats:
+    """Return the statistics of residuals (µm, one per trial; NaN = the feature was not found)."""
+    dx, dy = np.asarray(dx_um, dtype=float).ravel(), np.asarray(dy_um, dtype=float).ravel()
+    if dx.shape != dy.shape:
+        raise ValueError(f"dx_um and dy_um differ in length: {dx.shape} against {dy.shape}")
+    ok = np.isfinite(dx) & np.isfinite(dy)
+    dx, dy, unmatched = dx[ok], dy[ok], int((~ok).sum())
+    if not len(dx):
+        return SingleShotStats(0, unmatched, *([None] * 8))
+    e = np.hypot(dx, dy)
+    ax, ay = np.abs(dx), np.abs(dy)
+    return SingleShotStats(len(e), unmatched, float(e.max()), float(e.mean()), float(np.median(e)),
+                           float(np.mean(e <= WITHIN_UM)), float(ax.max()), float(ay.max()), float(ax.mean()),
+                           float(ay.mean()))
