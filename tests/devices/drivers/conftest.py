@@ -67,9 +67,10 @@ def driver_config(*, driver: str, url: str, **extra) -> dict:
     return {"driver": driver, "port": url, "baud": 9600, "axes": axes, "reply_timeout_s": 0.15, **extra}
 
 
-def build_case(*, kind: str, request, emulator_kwargs: dict | None = None) -> StageCase:
+def build_case(*, kind: str, request, emulator_kwargs: dict | None = None,
+               clock: SimClock | None = None) -> StageCase:
     """Return the case of a kind: virtual, or <driver>-emu / <driver>-pty."""
-    clock = SimClock()
+    clock = clock or SimClock()
     if kind == "virtual":
         return StageCase(kind=kind, stage=VirtualStage(truth=StageTruth(), limits=LIMITS, clock=clock),
                          clock=clock)

@@ -1,10 +1,14 @@
 """The Stage contract, checked on every driver (emu:// and pty) and on the VirtualStage."""
 
+import threading
+import time
 from fractions import Fraction
 
 import pytest
 
+from rigcal.devices.clock import SimClock
 from rigcal.errors import LimitError
+from tests.devices.drivers.conftest import DRIVERS, build_case
 
 
 def test_absolute_move_lands_exactly_on_the_native_grid(case):
@@ -79,8 +83,6 @@ def test_limits_refuse_a_relative_move_and_no_move_command_is_sent(driver_case):
 
 
 def test_virtual_stage_refuses_limits_without_moving(request):
-    from tests.devices.drivers.conftest import build_case
-
     case = build_case(kind="virtual", request=request)
     with pytest.raises(LimitError):
         case.stage.move_abs(x_um=0.0, y_um=-5000.1)
@@ -97,3 +99,16 @@ def test_units_convert_exactly_with_one_rounding(driver_case, target_um):
     here = driver_case.stage.position()
     assert here.x_um == float(expected_native * res)
     assert here.y_um == float(expected_native * res)
+
+
+@pytest.mark.parametrize("driver", DRIVERS)
+def test_halt_preempts_a_wait_in_progress_on_another_thread(request, driver):
+    # A clock that sleeps 5 % of simulated time for real: the 2 s move takes about 0.1 s of wall time.
+    case = build_case(kind=f"{driver}-emu", request=request, clock=SimClock(real_time_scale=0.05))
+    mover = threading.Thread(target=case.stage.move_abs, kwargs={"x_um": 4000.0, "y_um": 0.0})
+    mover.start()
+    time.sleep(0.02)
+    case.stage.halt()
+    mover.join(timeout=5)
+    assert not mover.is_alive()
+    assert 0.0 < case.stage.position().x_um < 4000.0, "the halt stopped the move, not waited for it"
