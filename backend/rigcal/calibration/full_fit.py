@@ -14,9 +14,9 @@ U is the radial correction (radial.py), c the image centre.
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix
 
+from rigcal.calibration.levmar import solve_levmar
 from rigcal.calibration.radial import RadialDistortion, undistort_points
 from rigcal.calibration.stage_model import StageErrors, predict_positions
 
@@ -180,7 +180,7 @@ def _column_groups(S) -> list[np.ndarray]:
 
 
 def _fd_jacobian(fun, xf: np.ndarray, steps: np.ndarray, S, groups: list[np.ndarray]) -> np.ndarray:
-    """Dense Jacobian by forward differences over column groups (exact trust-region steps need it dense)."""
+    """Dense Jacobian by forward differences over column groups (the exact damped steps need it dense)."""
     f0 = fun(xf)
     jac = np.zeros((len(f0), len(xf)))
     S = S.tocsc()
@@ -206,9 +206,7 @@ def _solve(x0: np.ndarray, data: FitData, free: np.ndarray, sig: tuple[float, fl
     sparsity = _sparsity(data, corr_keep, line_keep, free, n_lines)
     groups = _column_groups(sparsity)
     steps = np.concatenate([_STEPS, np.full(len(x0) - NG, 1e-4)])[free]
-    res = least_squares(fun, x0[free], jac=lambda xf: _fd_jacobian(fun, xf, steps, sparsity, groups),
-                        method="trf", tr_solver="exact", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
-                        max_nfev=100)
+    res = solve_levmar(fun=fun, jac=lambda xf: _fd_jacobian(fun, xf, steps, sparsity, groups), x0=x0[free])
     x = x0.copy()
     x[free] = res.x
     return x, res.jac

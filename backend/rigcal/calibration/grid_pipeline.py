@@ -1,7 +1,9 @@
 """Grid calibration end to end: features once per frame, pair registration, sub-pixel correspondences,
 ruler lines, and the full-model fit. Pure: arrays in, frozen dataclasses out."""
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -69,6 +71,37 @@ def _thin(points: np.ndarray, family: np.ndarray, max_points: int) -> tuple[np.n
     return points[::stride], family[::stride]
 
 
+def _worker_count() -> int:
+    # OpenCV's SIFT, corner and flow calls release the GIL, so frames and pairs run well on threads.
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _map_ordered(pool: ThreadPoolExecutor, fn, items: list, report: Callable[[int], None]) -> list:
+    """Map fn over items on the pool, keeping their order and reporting each completion in order."""
+    futures = [pool.submit(fn, item) for item in items]
+    out = []
+    for n, fut in enumerate(futures):
+        out.append(fut.result())
+        report(n)
+    return out
+
+
+def _register_and_track(features, norm, i: int, j: int, shift: np.ndarray) -> PairResult | None:
+    reg = register_pair(features_a=features[i], features_b=features[j], prior_shift_px=shift, gate_px=30.0)
+    if not reg.ok:
+        return None
+    pa, pb = track_correspondences(image_a=norm[i], image_b=norm[j], shift_px=np.array([reg.dx_px, reg.dy_px]))
+    return PairResult(i, j, reg, pa, pb)
+
+
+def _frame_lines(img: np.ndarray, pitch_px: float, max_line_points: int):
+    try:
+        lp = extract_line_points(image=img, pitch_px=pitch_px, step_px=6.0)
+    except ValueError:
+        return None  # no ruler lines in this frame
+    return _thin(lp.points_px, lp.family, max_line_points)
+
+
 def _relative_commands(positions_um: np.ndarray) -> np.ndarray:
     return np.vstack([np.zeros(2), np.diff(positions_um, axis=0)])
 
@@ -83,35 +116,32 @@ def calibrate_grid(*, images: list[np.ndarray], positions_um: np.ndarray, nomina
     t = {"start": time.perf_counter()}
     flat = estimate_flat_field(images=images)
     norm = [normalise_frame(image=img, flat=flat) for img in images]
-    features = []
-    for k, img in enumerate(norm):
-        features.append(detect_frame_features(image=img, max_features=max_features))
-        report(0.4 * (k + 1) / len(norm), f"features of frame {k + 1}/{len(norm)}")
-    t["features"] = time.perf_counter()
-    consecutive = [(k, k + 1, register_pair(features_a=features[k], features_b=features[k + 1]))
-                   for k in range(len(images) - 1)]
-    J0 = estimate_coarse_map(positions_um=positions_um, registrations=consecutive)
-    pairs = []
-    planned = plan_pairs(positions_um=positions_um, J0=J0, width_px=width, height_px=height)
-    for n, (i, j, shift) in enumerate(planned):
-        reg = register_pair(features_a=features[i], features_b=features[j], prior_shift_px=shift, gate_px=30.0)
-        if reg.ok:
-            pa, pb = track_correspondences(image_a=norm[i], image_b=norm[j], shift_px=np.array([reg.dx_px, reg.dy_px]))
-            pairs.append(PairResult(i, j, reg, pa, pb))
-        report(0.4 + 0.3 * (n + 1) / len(planned), f"registered pair {n + 1}/{len(planned)}")
-    t["registration"] = time.perf_counter()
-    line_frame, line_pts, line_fam = [], [], []
-    if ruler_pitch_um:
-        for k, img in enumerate(norm):
-            try:
-                lp = extract_line_points(image=img, pitch_px=ruler_pitch_um / nominal_um_per_px, step_px=6.0)
-            except ValueError:
-                continue  # no ruler lines in this frame
-            pts, fam = _thin(lp.points_px, lp.family, max_line_points)
-            line_frame.append(np.full(len(fam), k))
-            line_pts.append(pts)
-            line_fam.append(fam)
-        report(0.8, "ruler lines extracted")
+    with ThreadPoolExecutor(max_workers=_worker_count()) as pool:
+        features = _map_ordered(pool, lambda img: detect_frame_features(image=img, max_features=max_features), norm,
+                                lambda k: report(0.4 * (k + 1) / len(norm), f"features of frame {k + 1}/{len(norm)}"))
+        t["features"] = time.perf_counter()
+        consecutive = _map_ordered(
+            pool, lambda k: (k, k + 1, register_pair(features_a=features[k], features_b=features[k + 1])),
+            list(range(len(images) - 1)), lambda _n: None)
+        J0 = estimate_coarse_map(positions_um=positions_um, registrations=consecutive)
+        planned = plan_pairs(positions_um=positions_um, J0=J0, width_px=width, height_px=height)
+        results = _map_ordered(pool, lambda p: _register_and_track(features, norm, *p), planned,
+                               lambda n: report(0.4 + 0.3 * (n + 1) / len(planned),
+                                                f"registered pair {n + 1}/{len(planned)}"))
+        pairs = [r for r in results if r is not None]
+        t["registration"] = time.perf_counter()
+        line_frame, line_pts, line_fam = [], [], []
+        if ruler_pitch_um:
+            found = _map_ordered(pool, lambda img: _frame_lines(img, ruler_pitch_um / nominal_um_per_px,
+                                                                max_line_points), norm, lambda _n: None)
+            for k, got in enumerate(found):
+                if got is None:
+                    continue
+                pts, fam = got
+                line_frame.append(np.full(len(fam), k))
+                line_pts.append(pts)
+                line_fam.append(fam)
+            report(0.8, "ruler lines extracted")
     t["lines"] = time.perf_counter()
     data = _fit_data(width, height, positions_um, start_dir, pairs, line_frame, line_pts, line_fam, ruler_pitch_um)
     data = FitData(**{**data.__dict__, "nominal_um_per_px": nominal_um_per_px})

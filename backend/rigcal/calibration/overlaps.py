@@ -54,18 +54,23 @@ def track_correspondences(*, image_a: np.ndarray, image_b: np.ndarray, shift_px:
                           fb_tol_px: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Track corners of frame a's overlap into frame b; keep tracks that come back within fb_tol_px."""
     height, width = image_a.shape
-    mask = np.zeros((height, width), np.uint8)
     u0, u1 = int(max(0, -shift_px[0]) + margin_px), int(min(width, width - shift_px[0]) - margin_px)
     v0, v1 = int(max(0, -shift_px[1]) + margin_px), int(min(height, height - shift_px[1]) - margin_px)
     if u1 <= u0 or v1 <= v0:
         return np.zeros((0, 2)), np.zeros((0, 2))
-    mask[v0:v1, u0:u1] = 255
     a8 = np.clip(image_a, 0, 255).astype(np.uint8)
     b8 = np.clip(image_b, 0, 255).astype(np.uint8)
-    corners = cv2.goodFeaturesToTrack(a8, maxCorners=max_points, qualityLevel=0.02, minDistance=win_px,
+    # Corners only inside the overlap: detect on its window (plus the corner operator's reach), not the frame.
+    pad = 8
+    cu, cv = max(0, u0 - pad), max(0, v0 - pad)
+    window = a8[cv:min(height, v1 + pad), cu:min(width, u1 + pad)]
+    mask = np.zeros(window.shape, np.uint8)
+    mask[v0 - cv:v1 - cv, u0 - cu:u1 - cu] = 255
+    corners = cv2.goodFeaturesToTrack(window, maxCorners=max_points, qualityLevel=0.02, minDistance=win_px,
                                       mask=mask, blockSize=7)
     if corners is None:
         return np.zeros((0, 2)), np.zeros((0, 2))
+    corners = corners + np.array([cu, cv], np.float32)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 60, 1e-4)
     pts_a = cv2.cornerSubPix(a8, corners.astype(np.float32), (5, 5), (-1, -1), criteria)
     guess = (pts_a + shift_px.astype(np.float32)).astype(np.float32)

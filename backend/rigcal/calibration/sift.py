@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 _MIN_INLIERS = 8
-_MAX_HYPOTHESES = 1500
+_MAX_HYPOTHESES = 300  # one-match hypotheses: all-outlier draws are hopeless already at 10 % inliers
 _REFINE_ROUNDS = 6
 _COARSE_FEATURES = 800  # at most this many of the largest keypoints are matched globally without a prior
 _COARSE_MIN = 100

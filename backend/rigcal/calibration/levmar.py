@@ -1,0 +1,82 @@
+"""Levenberg–Marquardt with exact steps for tall dense problems (many residuals, ~100 parameters).
+
+SciPy's exact trust-region solver takes a full SVD of the Jacobian at every iteration and MINPACK's `lm`
+an unblocked QR; both dominate a calibration fit with 40 000 residuals (seconds per iteration). Here the
+Jacobian is reduced once per iteration to its n×n Gauss–Newton matrix JᵀJ, scaled to a unit diagonal and
+eigen-decomposed, and every damping trial is then an exact solve on that decomposition. Forming JᵀJ
+squares the condition number; after the column scaling it stays far inside double precision for these
+fits, and the covariance is computed from the same matrix anyway.
+"""
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LevMarResult:
+    """The solution, the Jacobian at it, and how the iteration ended."""
+
+    x: np.ndarray
+    jac: np.ndarray
+    cost: float
+    n_fev: int
+    n_jev: int
+    converged: bool
+    message: str
+
+
+def _damped_step(w: np.ndarray, V: np.ndarray, gs: np.ndarray, d: np.ndarray, lam: float) -> np.ndarray:
+    """Solve (JᵀJ + λD²) p = −Jᵀf from the eigen-decomposition V·diag(w)·Vᵀ of D⁻¹JᵀJD⁻¹ (gs = D⁻¹Jᵀf)."""
+    return -(V @ ((V.T @ gs) / (np.maximum(w, 0.0) + lam))) / d
+
+
+def solve_levmar(*, fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[np.ndarray], np.ndarray],
+                 x0: np.ndarray, xtol: float = 1e-10, ftol: float = 1e-10, gtol: float = 1e-10,
+                 max_iter: int = 100) -> LevMarResult:
+    """Minimise ½‖fun(x)‖² from x0; parameters are scaled by the Jacobian's column norms (as x_scale='jac')."""
+    x = np.asarray(x0, dtype=float).copy()
+    f = fun(x)
+    cost = 0.5 * float(f @ f)
+    J = jac(x)
+    n_fev, n_jev = 1, 1
+    d = np.maximum(np.linalg.norm(J, axis=0), 1e-12)
+    # Start nearly Gauss–Newton: the fits start close (coarse map, then the previous round's solution).
+    lam, nu = 1e-6, 2.0
+    for _ in range(max_iter):
+        H = J.T @ J
+        grad = J.T @ f
+        if np.max(np.abs(grad) / d) <= gtol * max(cost, 1e-300) ** 0.5:
+            return LevMarResult(x, J, cost, n_fev, n_jev, True, "gradient below gtol")
+        w, V = np.linalg.eigh(H / np.outer(d, d))
+        # Converged when even the undamped Gauss–Newton step promises no more than ftol of the cost.
+        c = V.T @ (grad / d)
+        live = w > 1e-14 * max(float(w.max()), 1e-300)
+        if 0.5 * float(np.sum(c[live] ** 2 / w[live])) <= ftol * cost:
+            return LevMarResult(x, J, cost, n_fev, n_jev, True, "Gauss–Newton reduction below ftol")
+        while True:
+            p = _damped_step(w, V, grad / d, d, lam)
+            f_new = fun(x + p)
+            n_fev += 1
+            cost_new = 0.5 * float(f_new @ f_new)
+            predicted = -float(grad @ p + 0.5 * p @ H @ p)
+            actual = cost - cost_new
+            rho = actual / predicted if predicted > 0 else -1.0
+            small_step = np.linalg.norm(d * p) <= xtol * (np.linalg.norm(d * x) + xtol)
+            if rho > 0:
+                break
+            if small_step:
+                return LevMarResult(x, J, cost, n_fev, n_jev, True, "step below xtol")
+            lam *= nu
+            nu *= 2.0
+        x = x + p
+        f, cost = f_new, cost_new
+        lam = max(lam * (0.1 if rho > 0.75 else max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)), 1e-15)
+        nu = 2.0
+        J = jac(x)
+        n_jev += 1
+        d = np.maximum(d, np.linalg.norm(J, axis=0))
+        if small_step:
+            return LevMarResult(x, J, cost, n_fev, n_jev, True, "step below xtol")
+    return LevMarResult(x, J, cost, n_fev, n_jev, False, f"no convergence in {max_iter} iterations")
