@@ -101,3 +101,20 @@ def test_reconnect_reopens_the_line_after_a_disconnect(emu_case):
     assert emu_case.stage.fault is None
     emu_case.stage.wait()
     assert emu_case.stage.position().x_um == pytest.approx(2000.0, abs=0.05)
+
+
+def test_a_lost_end_of_move_reply_from_prior_is_a_bounded_timeout(request):
+    case = build_case(kind="prior-emu", request=request)
+    case.stage.move_abs(x_um=1000.0, y_um=0.0, wait=False)
+    case.clock.advance_s(2.0)  # the move has ended: its R is the next thing the controller says
+    case.emulator.inject(Fault("no_reply", count=1))
+    with pytest.raises(DeviceError, match=r"no reply to '\(end of move\)'"):
+        case.stage.wait(timeout_s=60.0)
+    assert case.clock.now_s() == 2.0, "the axes were still: one reply timeout, not the wait's 60 s"
+
+
+def test_a_wait_longer_than_its_timeout_faults(driver_case):
+    driver_case.stage.move_abs(x_um=4000.0, y_um=0.0, wait=False)
+    with pytest.raises(DeviceError, match="still moving"):
+        driver_case.stage.wait(timeout_s=0.1)
+    assert driver_case.stage.fault is not None

@@ -48,12 +48,19 @@ class PriorEmulator(StageEmulator):
         """Emit `R` for every move the clock has finished, and start the next queued one."""
         out = b""
         while self._active and not self.motion.find_moving_axes():
-            out += b"R\r"
+            out += b"" if self._lose_reply() else b"R\r"
             if self._queue:
                 self.motion.start(self._queue.pop(0), t0_s=self.motion.end_s())
             else:
                 self._active = False
         return out
+
+    def _lose_reply(self) -> bool:
+        """Let an armed no_reply fault swallow a due `R` too: a late reply can be lost on the line as well."""
+        if self._faults and self._faults[0].kind == "no_reply":
+            self._take_fault("R")
+            return True
+        return False
 
     def handle(self, command: str) -> bytes | None:
         """Answer one command (moves answer later, from tick)."""
