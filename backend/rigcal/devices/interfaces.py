@@ -146,9 +146,14 @@ class Stage(Device):
         self._call(self._do_wait, timeout_s)
 
     def halt(self) -> None:
-        """Stop all motion now; works even on a faulted stage if the line still answers."""
-        with self._lock:
+        """Stop all motion now, even during another thread's wait() and on a faulted stage."""
+        # Not under the device lock: wait() holds it for the whole move, and a halt must preempt it.
+        # Drivers keep _do_halt safe on their own (a serial transport has its own line lock).
+        try:
             self._do_halt()
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.fault = f"{type(exc).__name__}: {exc}"
+            raise DeviceError(f"{self.kind} {self.name!r} failed to halt: {self.fault}", device=self.name) from exc
 
     @abstractmethod
     def _do_position(self) -> Position: ...

@@ -75,14 +75,6 @@ class SerialStage(Stage):
         self._call(self._do_home)
         self.wait()
 
-    def halt(self) -> None:
-        """Stop now, without waiting for a wait() that holds the device lock (the line has its own lock)."""
-        try:
-            self._do_halt()
-        except (OSError, TimeoutError, ValueError) as exc:
-            self.fault = f"{type(exc).__name__}: {exc}"
-            raise DeviceError(f"stage {self.name!r} failed to halt: {self.fault}", device=self.name) from exc
-
     def _open_and_init(self) -> None:
         self.transport.open()
         self._do_init()
