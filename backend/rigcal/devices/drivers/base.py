@@ -11,7 +11,7 @@ from fractions import Fraction
 from rigcal.devices.clock import RealClock
 from rigcal.devices.interfaces import Position, Stage, StageLimits
 from rigcal.devices.transport import SerialTransport
-from rigcal.errors import DeviceError, ValidationError
+from rigcal.errors import ValidationError
 
 
 @dataclass(frozen=True)
