@@ -2,7 +2,7 @@
 camera quantities with uncertainties, and invert the model exactly for compensation."""
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -111,9 +111,25 @@ def fit_rig_model(*, data: FitData, J0: np.ndarray) -> FullModel:
         x1 = result.x.copy()
         for name in weak:
             x1[IDX[name]] = 0.0
+        first = result
         result = fit_full_model(data=data, x0=x1, free=_free_mask(data=data, n_params=len(x0), fixed=weak),
                                 rounds=1, sigmas=(result.sigma_corr_px, result.sigma_line_um, result.sigma_stage_um))
+        result = replace(result, cov=_cov_before_selection(first.cov, fixed=[IDX[n] for n in weak]))
     return _assemble(data=data, result=result, zeroed=tuple(sorted(weak)))
+
+
+def _cov_before_selection(cov: np.ndarray, *, fixed: list[int]) -> np.ndarray:
+    """Return the covariance of the fit with every parameter free, the fixed ones zeroed.
+
+    Which parameters get fixed is itself decided from the data, so the refit's covariance, conditional on
+    that choice, understates the scatter from capture to capture (a Monte Carlo over capture seeds showed
+    k1 2.7× and scale_xp 1.4× its conditional u when k2 and backlash were fixed). The values come from the
+    refit; their uncertainties from the fit that still had to estimate the fixed ones.
+    """
+    out = cov.copy()
+    out[fixed, :] = 0.0
+    out[:, fixed] = 0.0
+    return out
 
 
 def _derived_with_uncertainty(x: np.ndarray, cov: np.ndarray) -> tuple[dict, dict]:
