@@ -61,9 +61,9 @@ def test_square_loops_measure_the_true_closure_error():
     errors = {}
     for name, comp in (("none", raw), ("full", full)):
         for k in (1, 2):
-            t = run_square_loop(stage=rig.stage, camera=rig.camera, class_k=k, side_um=600.0, compensate=comp,
-                                px_to_lab=lambda p: to_lab(points_px=p), locate=locate, takeup_um=100.0,
-                                truth_optics=rig.truth.optics)
+            t = run_square_loop(stage=rig.stage, camera=rig.camera, start_xy_um=(200.0, -300.0), class_k=k,
+                                side_um=600.0, compensate=comp, px_to_lab=lambda p: to_lab(points_px=p),
+                                locate=locate, takeup_um=100.0, truth_optics=rig.truth.optics)
             assert t.travel_um == 4 * k * 600.0 and t.error_dx_um is not None, t.match_note
             assert abs(t.error_dx_um - t.true_error_dx_um) < AGREE_UM
             assert abs(t.error_dy_um - t.true_error_dy_um) < AGREE_UM

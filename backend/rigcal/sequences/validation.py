@@ -137,11 +137,11 @@ def loop_positions_um(*, x_um: float, y_um: float, class_k: int, side_um: float,
     return np.vstack([start - takeup_um, start, start + np.cumsum(moves, axis=0)])
 
 
-def run_square_loop(*, stage: Stage, camera: Camera, class_k: int, side_um: float, compensate: Callable[..., Move],
-                    px_to_lab, locate, takeup_um: float, truth_optics=None) -> LoopTrial:
+def run_square_loop(*, stage: Stage, camera: Camera, start_xy_um: tuple[float, float], class_k: int, side_um: float,
+                    compensate: Callable[..., Move], px_to_lab, locate, takeup_um: float,
+                    truth_optics=None) -> LoopTrial:
     """Approach the start from below, snap, run the loop with compensated moves, snap, register last on first."""
-    here = stage.position()
-    dirs = approach(stage=stage, x_um=here.x_um, y_um=here.y_um, takeup_um=takeup_um)
+    dirs = approach(stage=stage, x_um=start_xy_um[0], y_um=start_xy_um[1], takeup_um=takeup_um)
     first = camera.snap().image
     p0 = _true_lab(stage, truth_optics)
     for dx, dy in square_loop_moves_um(class_k=class_k, side_um=side_um):
