@@ -53,6 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             state.runner.shutdown()
+            state.rigs.close()  # serial ports, emulator threads and their pty fds
             state.engine.dispose()
 
     app = FastAPI(title="RigCal", version=__version__, lifespan=lifespan,

@@ -1,15 +1,23 @@
 """Rigs: a named group of devices, and the registry the app holds them in."""
 
+import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from rigcal.devices.interfaces import Camera, DisplacementSensor, Stage
 from rigcal.errors import NotFoundError
 
+log = logging.getLogger(__name__)
+
 
 @dataclass
 class Rig:
-    """One rig: a stage, a camera, optional sensors; `truth` is set on virtual rigs only."""
+    """One rig: a stage, a camera, optional sensors; `truth` is set on virtual rigs only.
+
+    `lines` holds the emulated lines of devices that run behind a wire emulator, by device name (tests
+    and benchmarks reach the emulator through them); `closers` release ports, emulator threads and fds.
+    """
 
     id: str
     name: str
@@ -22,6 +30,8 @@ class Rig:
     objective: str | None = None
     binning: int = 1
     nominal_um_per_px: float | None = None
+    lines: dict[str, Any] = field(default_factory=dict)
+    closers: list[Callable[[], None]] = field(default_factory=list)
 
     def devices(self) -> list:
         """Return every device of the rig."""
@@ -30,6 +40,15 @@ class Rig:
     def faults(self) -> list[dict]:
         """Return the faults of the rig's devices."""
         return [{"device": d.name, "kind": d.kind, "message": d.fault} for d in self.devices() if d.fault]
+
+    def close(self) -> None:
+        """Release every port and emulator of the rig, last opened first; never raises."""
+        while self.closers:
+            closer = self.closers.pop()
+            try:
+                closer()
+            except Exception:  # shutdown must release the rest even if one resource is already broken
+                log.exception("closing a resource of rig %s failed", self.id)
 
 
 class RigRegistry:
@@ -48,3 +67,8 @@ class RigRegistry:
     def all(self) -> list[Rig]:
         """Return every rig."""
         return list(self._rigs.values())
+
+    def close(self) -> None:
+        """Close every rig (at shutdown)."""
+        for rig in self._rigs.values():
+            rig.close()

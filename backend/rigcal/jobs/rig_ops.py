@@ -1,21 +1,33 @@
-"""Direct rig operations for the API: status, jog and absolute moves, halt, live frames."""
+"""Direct rig operations for the API: status, jog and absolute moves, halt, live frames, reconnect."""
+
+import logging
 
 import cv2
 
 from rigcal.devices.registry import Rig
-from rigcal.errors import DeviceStateError, RigBusyError, ValidationError
+from rigcal.errors import DeviceError, DeviceStateError, RigBusyError, ValidationError
 from rigcal.jobs.runner import JobRunner
+
+log = logging.getLogger(__name__)
+
+
+def _read_position(rig: Rig) -> dict | None:
+    """Return the stage position, or None when the stage is faulted (reading it may fault it now)."""
+    if rig.stage.fault is not None:
+        return None
+    try:
+        pos = rig.stage.position()
+    except DeviceError:
+        return None  # the stage is faulted now; the status and faults say so
+    return {"x_um": pos.x_um, "y_um": pos.y_um, "z_um": pos.z_um}
 
 
 def describe_rig(*, rig: Rig, runner: JobRunner) -> dict:
     """Return a rig's status, position, limits, camera and faults."""
-    faults = rig.faults()
     job_id = runner.holder_of(rig_id=rig.id)
+    position = _read_position(rig)
+    faults = rig.faults()
     status = "faulted" if faults else ("busy" if job_id else "idle")
-    position = None
-    if rig.stage.fault is None:
-        pos = rig.stage.position()
-        position = {"x_um": pos.x_um, "y_um": pos.y_um, "z_um": pos.z_um}
     camera = None
     if rig.camera is not None:
         height, width = rig.camera.shape_px
@@ -53,3 +65,32 @@ def snap_png(*, rig: Rig) -> bytes:
     if not ok:
         raise ValidationError("the camera frame could not be encoded")
     return buf.tobytes()
+
+
+def _reopen(device) -> str | None:
+    """Reconnect one faulted device; return None, or the new fault when it fails again (kept on the device)."""
+    try:
+        device.reconnect()
+        return None
+    except DeviceError as exc:
+        device.fault = exc.message
+    except (OSError, TimeoutError, ValueError) as exc:
+        device.fault = f"reconnect failed: {type(exc).__name__}: {exc}"
+    return device.fault
+
+
+def reconnect_rig(*, rig: Rig, runner: JobRunner) -> None:
+    """Reopen every faulted device of a rig; 409 while a job holds it, 503 naming each device still failing."""
+    holder = runner.holder_of(rig_id=rig.id)
+    if holder:
+        raise RigBusyError(f"rig {rig.id!r} is running job {holder}; halt it before reconnecting", field="rig_id")
+    failed = []
+    for device in rig.devices():
+        if device.fault is not None:
+            fault = _reopen(device)
+            log.info("rig %s: reconnect %s %r: %s", rig.id, device.kind, device.name, fault or "ok")
+            if fault is not None:
+                failed.append((device, fault))
+    if failed:
+        text = "; ".join(f"{d.kind} {d.name!r}: {fault}" for d, fault in failed)
+        raise DeviceError(f"rig {rig.id!r}: reconnect failed: {text}", device=failed[0][0].name)

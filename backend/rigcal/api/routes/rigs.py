@@ -1,4 +1,4 @@
-"""Rigs: list, status, live frame, stage move and halt, capture sequences."""
+"""Rigs: list, status, live frame, stage move and halt, reconnect, capture sequences."""
 
 from fastapi import APIRouter, Depends, Response
 
@@ -7,7 +7,7 @@ from rigcal.api.schemas import (CaptureSequenceCreate, ErrorRead, JobCreatedRead
                                 StageMoveCreate)
 from rigcal.devices.registry import Rig
 from rigcal.jobs.procedures.capture import start_capture_sequence
-from rigcal.jobs.rig_ops import describe_rig, halt_rig, move_stage, snap_png
+from rigcal.jobs.rig_ops import describe_rig, halt_rig, move_stage, reconnect_rig, snap_png
 
 router = APIRouter(prefix="/rigs", tags=["rigs"])
 ERRORS = {404: {"model": ErrorRead}, 409: {"model": ErrorRead}, 422: {"model": ErrorRead},
@@ -45,6 +45,13 @@ def create_stage_move(body: StageMoveCreate, rig: Rig = Depends(get_rig),
 def create_stage_halt(rig: Rig = Depends(get_rig), state: AppState = Depends(get_state)) -> dict:
     """Stop now, whatever holds the rig (a running job is cancelled)."""
     halt_rig(rig=rig, runner=state.runner)
+    return describe_rig(rig=rig, runner=state.runner)
+
+
+@router.post("/{rig_id}/reconnect", response_model=RigRead, responses=ERRORS)
+def create_reconnect(rig: Rig = Depends(get_rig), state: AppState = Depends(get_state)) -> dict:
+    """Reopen the rig's faulted devices; 409 while a job holds the rig, 503 if a device fails again."""
+    reconnect_rig(rig=rig, runner=state.runner)
     return describe_rig(rig=rig, runner=state.runner)
 
 
