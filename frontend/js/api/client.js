@@ -55,6 +55,7 @@ export const getHealth = () => request("GET", "/health");
 export const listRigs = () => request("GET", "/rigs");
 export const getRig = (rigId) => request("GET", rigPath(rigId));
 export const haltStage = (rigId) => request("POST", `${rigPath(rigId)}/stage/halt`);
+export const reconnectRig = (rigId) => request("POST", `${rigPath(rigId)}/reconnect`);
 
 // `target` holds x_um, y_um and optionally z_um; relative moves are one command (DESIGN.md).
 export const moveStage = (rigId, target, relative) =>

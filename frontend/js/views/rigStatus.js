@@ -32,6 +32,14 @@ function renderFaults(faults) {
     el("li", {}, el("span", { className: "device", text: f.device }), `: ${f.message}`)));
 }
 
+// The banner says which device failed, what kind it is and why, in the words of the server.
+function renderFaultBanner(faults) {
+  const banner = byId("fault-banner");
+  banner.hidden = !faults || faults.length === 0;
+  byId("fault-banner-list").replaceChildren(...(faults || []).map((f) =>
+    el("li", {}, el("span", { className: "device", text: `${f.kind} ${f.device}` }), `: ${f.message}`)));
+}
+
 export function renderRig(rig) {
   renderStatus(rig);
   const pos = rig.position || {};
@@ -41,6 +49,7 @@ export function renderRig(rig) {
   byId("row-z").hidden = !rig.has_z;
   renderAxis("z", rig.has_z ? pos.z_um : null, rig.has_z ? lim.z : null);
   renderFaults(rig.faults);
+  renderFaultBanner(rig.faults);
 }
 
 // Shown when the rig cannot be read: stale numbers must not look current.

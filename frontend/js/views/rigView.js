@@ -1,7 +1,7 @@
 // The Rig tab's controller: which rig is shown, its status polling, the live view, and the motion
-// commands (jog, go to, HALT). It owns the rule for which rig object may be shown (see `showPolled`).
+// commands (jog, go to, HALT, reconnect). It owns the rule for which rig object may be shown (see `showPolled`).
 
-import { getRig, haltStage, moveStage } from "../api/client.js";
+import { getRig, haltStage, moveStage, reconnectRig } from "../api/client.js";
 import { byId } from "../lib/dom.js";
 import { clearMessage, showError, showInfo } from "../lib/message.js";
 import { startPoller } from "../lib/poller.js";
@@ -104,6 +104,8 @@ export function initRigView() {
     (target) => command(() => moveStage(rigId(), target, false)),
     showError);
   byId("halt").addEventListener("click", () => command(() => haltStage(rigId()), "Stage halted."));
+  // A reconnect that fails again answers 503: its message is shown, and the banner keeps the new fault.
+  byId("reconnect").addEventListener("click", () => command(() => reconnectRig(rigId()), "Rig reconnected."));
   state.running = true;
   updateMotionEnabled();
 }

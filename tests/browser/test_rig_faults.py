@@ -1,0 +1,60 @@
+"""The Rig tab's fault banner and Reconnect button, against a server whose ASI emulator loses its cable.
+
+The server runs in process (a LiveServer on a `virtual-asi` rig file) so that the test can pull and
+re-plug the emulated cable; the page is the shipped frontend in Chromium.
+"""
+
+import re
+
+import httpx
+import pytest
+from playwright.sync_api import Page, expect
+
+from rigcal.config import Settings
+from rigcal.devices.simulated.emulators.base import Fault
+from tests.conftest import LiveServer
+
+TIMEOUT_MS = 10_000
+RIG_FILE = '[[rig]]\nid = "asi"\nkind = "virtual-asi"\nline = "pty"\n'
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """A server on one virtual-asi rig (the ASI driver on a pty)."""
+    root = tmp_path_factory.mktemp("browser-faults")
+    (root / "rig.toml").write_text(RIG_FILE)
+    server = LiveServer(Settings(data_dir=root / "data", rig_config=root / "rig.toml")).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser_context_args(live):
+    """Pages of this module open the in-process server, not the shared subprocess one."""
+    return {"base_url": live.url}
+
+
+def test_fault_banner_names_the_device_and_reconnect_clears_it(page: Page, live):
+    line = live.state.rigs.get("asi").lines["asi-stage"]
+    page.goto("/")
+    expect(page.locator("#rig-status")).to_have_text("idle", timeout=TIMEOUT_MS)
+    expect(page.locator("#fault-banner")).to_be_hidden()
+
+    line.emulator.inject(Fault("disconnect_mid_move"))
+    resp = httpx.post(f"{live.url}/api/v1/rigs/asi/stage/move", json={"x_um": 500.0, "y_um": 0.0, "relative": True})
+    assert resp.status_code == 503
+    banner = page.locator("#fault-banner")
+    expect(banner).to_be_visible(timeout=TIMEOUT_MS)
+    expect(banner).to_contain_text("stage asi-stage")
+    expect(banner).to_contain_text(re.compile(r"device disconnected|Input/output error"))  # the cause
+    expect(page.locator("#rig-status")).to_have_text("faulted")
+
+    page.click("#reconnect")  # the cable is still out: the server says so and the fault stays
+    expect(page.locator("#message.error")).to_contain_text("reconnect failed", timeout=TIMEOUT_MS)
+    expect(banner).to_contain_text("reconnect failed", timeout=TIMEOUT_MS)
+
+    line.plug_in()
+    page.click("#reconnect")
+    expect(page.locator("#message")).to_contain_text("Rig reconnected.", timeout=TIMEOUT_MS)
+    expect(banner).to_be_hidden()
+    expect(page.locator("#rig-status")).to_have_text("idle")
