@@ -126,8 +126,15 @@ def test_bad_validation_requests(env):
         resp = post(path, body)
         assert resp.status_code == 422, (path, body, resp.text)
         assert resp.json()["error"]["field"] == field, (path, resp.json())
+    # a click whose centring move would leave the soft limits: 422 before anything moves
+    client.post("/api/v1/rigs/virtual/stage/move", json={"x_um": 12450.0, "y_um": 0.0})
+    resp = post("single-shot", {"coefficient_set_id": set_id, "model": "none", "u_px": 10, "v_px": 450})
+    assert resp.status_code == 422 and resp.json()["error"]["field"] == "x_um", resp.text
+    assert client.get("/api/v1/rigs/virtual").json()["position"]["x_um"] == 12450.0
+    client.post("/api/v1/rigs/virtual/stage/move", json={"x_um": 0.0, "y_um": 0.0})
     assert client.get("/api/v1/validation-runs/99999").status_code == 404
-    cumulative = client.get("/api/v1/validation-runs", params={"kind": "cumulative"}).json()[0]["id"]
+    _, loop = _run(client, "cumulative-test", {"coefficient_set_id": set_id, "classes": [1], "groups": 1})
+    cumulative = loop["id"]
     assert client.get(f"/api/v1/validation-runs/{cumulative}/trials/0/frame.png").status_code == 404
     assert client.get(f"/api/v1/validation-runs/{cumulative}/trials/0/frame.png",
                       params={"which": "side"}).status_code == 422

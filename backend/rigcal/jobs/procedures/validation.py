@@ -37,8 +37,13 @@ class SingleShotProcedure(ValidationProcedure):
         self.start_xy_um = start_xy_um
 
     def check(self, rig) -> None:
-        """A batch returns to its start before every trial: the clicks' moves must stay inside the limits."""
+        """The one click's move, or (a batch returns to its start before every trial) any click's, must stay
+        inside the soft travel limits."""
         if self.start_xy_um is None:
+            here, (u, v) = rig.stage.position(), self.clicks[0]
+            cx, cy, _, _ = self.commands[self.models[0]](u, v, *self.prev_dirs)
+            check_positions(positions_um=[(here.x_um + cx, here.y_um + cy)], limits=rig.stage.limits,
+                            what="single-shot target")
             return
         x, y = self.start_xy_um
         ins = self.instruments
