@@ -34,6 +34,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _sim import (  # noqa: E402
@@ -96,8 +97,9 @@ def run_worker(npz_path: str, out_path: str, trace: bool) -> None:
         tracemalloc.start()
         tm_base = tracemalloc.get_traced_memory()[0]
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    cal = grid_pipeline.calibrate_grid(images=images, positions_um=positions, nominal_um_per_px=nominal,
-                                       ruler_pitch_um=pitch, start_dir=start_dir)
+    with threadpool_limits(limits=1, user_api="blas"):  # as the calibration job runs it
+        cal = grid_pipeline.calibrate_grid(images=images, positions_um=positions, nominal_um_per_px=nominal,
+                                           ruler_pitch_um=pitch, start_dir=start_dir)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     rss_after_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     hwm_kb = _vm_hwm_kb()

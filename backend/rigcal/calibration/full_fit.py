@@ -78,6 +78,11 @@ def _stage(g: np.ndarray) -> StageErrors:
     return StageErrors(*g[8:15])
 
 
+def _apply_2x2(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Return v @ M.T for v of shape (n, 2), elementwise."""
+    return np.column_stack([M[0, 0] * v[:, 0] + M[0, 1] * v[:, 1], M[1, 0] * v[:, 0] + M[1, 1] * v[:, 1]])
+
+
 def _wrap(value: np.ndarray, pitch: float) -> np.ndarray:
     return (value + pitch / 2.0) % pitch - pitch / 2.0
 
@@ -89,12 +94,13 @@ def _residual_groups(x: np.ndarray, data: FitData, corr_keep: np.ndarray, line_k
     ui = undistort_points(points_px=data.pts_i_px[corr_keep], distortion=dist)
     uj = undistort_points(points_px=data.pts_j_px[corr_keep], distortion=dist)
     dp = positions[data.corr_j[corr_keep]] - positions[data.corr_i[corr_keep]]
-    r_corr = (uj - ui - dp @ J.T).ravel()
+    # 2×2 maps on tall arrays by hand: BLAS would thread them, and thread start-up dominates under load.
+    r_corr = (uj - ui - _apply_2x2(J, dp)).ravel()
     r_line = np.zeros(0)
     if data.ruler_pitch_um and line_keep.any():
         centre = np.array([(data.width_px - 1) / 2.0, (data.height_px - 1) / 2.0])
         ideal = undistort_points(points_px=data.line_pts_px[line_keep], distortion=dist)
-        sample = np.linalg.solve(J, (ideal - centre).T).T - positions[data.line_frame[line_keep]]
+        sample = _apply_2x2(np.linalg.inv(J), ideal - centre) - positions[data.line_frame[line_keep]]
         phi = g[IDX["ruler_phi_rad"]]
         rel = sample - g[16:18]
         gx = np.cos(phi) * rel[:, 0] + np.sin(phi) * rel[:, 1]

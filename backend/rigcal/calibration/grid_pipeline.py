@@ -80,9 +80,14 @@ def _map_ordered(pool: ThreadPoolExecutor, fn, items: list, report: Callable[[in
     """Map fn over items on the pool, keeping their order and reporting each completion in order."""
     futures = [pool.submit(fn, item) for item in items]
     out = []
-    for n, fut in enumerate(futures):
-        out.append(fut.result())
-        report(n)
+    try:
+        for n, fut in enumerate(futures):
+            out.append(fut.result())
+            report(n)
+    except BaseException:
+        for fut in futures:  # a cancel (raised by report) must not wait for the remaining frames
+            fut.cancel()
+        raise
     return out
 
 

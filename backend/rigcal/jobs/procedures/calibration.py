@@ -1,6 +1,7 @@
 """The calibration job: fit both models on a stored capture and store a coefficient set."""
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from rigcal import __version__
 from rigcal.calibration.grid_pipeline import calibrate_grid
@@ -84,10 +85,13 @@ class CalibrationProcedure(Procedure):
             ctx.report(0.25 + 0.5 * fraction, message)
 
         try:
-            self._cal = calibrate_grid(images=self._images, positions_um=self._positions,
-                                       nominal_um_per_px=float(self._meta["nominal_um_per_px"]),
-                                       ruler_pitch_um=self._meta.get("ruler_pitch_um"),
-                                       start_dir=_start_dir(self._meta), progress=progress)
+            # One BLAS thread: the fit's products are small, and OpenBLAS threads that contend with the frame
+            # workers (or a busy machine) made the fit 5× slower.
+            with threadpool_limits(limits=1, user_api="blas"):
+                self._cal = calibrate_grid(images=self._images, positions_um=self._positions,
+                                           nominal_um_per_px=float(self._meta["nominal_um_per_px"]),
+                                           ruler_pitch_um=self._meta.get("ruler_pitch_um"),
+                                           start_dir=_start_dir(self._meta), progress=progress)
         except ValueError as exc:
             raise ValidationError(f"capture {self.capture_id} cannot be calibrated: {exc}",
                                   field="capture_id") from None
