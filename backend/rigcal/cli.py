@@ -20,6 +20,15 @@ def serve(args: argparse.Namespace) -> int:
     from rigcal.main import create_app
 
     settings = _settings_from(args)
+    if settings.rig_config is not None:
+        from rigcal.devices.rigfile import parse_rig_file
+        from rigcal.errors import ValidationError
+
+        try:
+            parse_rig_file(path=settings.rig_config)  # a wrong field is one line here, not a lifespan traceback
+        except ValidationError as exc:
+            print(f"rigcal: {exc.message}", file=sys.stderr)
+            return 2
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
     return 0
 
