@@ -11,36 +11,45 @@ const DIRECTION_COLOUR = { up: "#2456a6", down: "#b3261e" };
 const WITHIN_UM = 0.2; // DESIGN.md: "within 0.2 µm" is the Euclidean residual
 
 // The 0.2 µm boundary in the |dx|, |dy| quadrant: a trial inside it counts as within.
-function withinArc() {
+function withinArc(axes, showlegend) {
   const steps = 40;
   const angles = Array.from({ length: steps + 1 }, (_, i) => (i / steps) * (Math.PI / 2));
   return {
-    type: "scatter", mode: "lines", name: `|r| = ${WITHIN_UM} µm`, hoverinfo: "skip",
+    type: "scatter", mode: "lines", name: `|r| = ${WITHIN_UM} µm`, hoverinfo: "skip", showlegend, ...axes,
     x: angles.map((a) => WITHIN_UM * Math.cos(a)), y: angles.map((a) => WITHIN_UM * Math.sin(a)),
     line: { color: "#444", dash: "dash", width: 1 },
   };
 }
 
+// One panel per model, as the paper's Fig. 13 (a) before and (b) after: an uncompensated rig misses
+// by tens of µm, so a shared axis would squash the compensated trials into its corner.
 export function plotBatchScatter(node, run) {
   const models = [...new Set(run.trials.map((t) => t.model))];
-  const traces = models.map((model) => {
-    const trials = run.trials.filter((t) => t.model === model);
-    return {
-      type: "scatter", mode: "markers", name: model,
+  const gap = 0.06;
+  const width = (1 - gap * (models.length - 1)) / models.length;
+  const layout = {
+    ...baseLayout("Single-shot residual per trial (paper Fig. 13), one panel per model"),
+    legend: { orientation: "h", y: -0.3 },
+    height: 380,
+  };
+  const traces = [];
+  models.forEach((model, i) => {
+    const n = i === 0 ? "" : String(i + 1);
+    const axes = { xaxis: `x${n}`, yaxis: `y${n}` };
+    // A trial whose feature was not found has no residual: it is counted in the table, not drawn at 0.
+    const trials = run.trials.filter((t) => t.model === model && t.residual_um !== null);
+    traces.push({
+      type: "scatter", mode: "markers", name: model, ...axes,
       x: trials.map((t) => Math.abs(t.residual_dx_um)), y: trials.map((t) => Math.abs(t.residual_dy_um)),
       text: trials.map((t) => `trial ${t.index}, |r| = ${t.residual_um.toFixed(3)} µm`),
       marker: { color: MODEL_COLOUR[model] || "#555", size: 7, opacity: 0.8 },
       hovertemplate: "|dx| %{x:.3f} µm, |dy| %{y:.3f} µm<br>%{text}<extra>%{fullData.name}</extra>",
-    };
+    }, withinArc(axes, i === 0));
+    const left = i * (width + gap);
+    layout[`xaxis${n}`] = { domain: [left, left + width], rangemode: "tozero", anchor: `y${n}`,
+      title: { text: `|dx| (µm) · ${model}` } };
+    layout[`yaxis${n}`] = { rangemode: "tozero", anchor: `x${n}`, title: { text: i === 0 ? "|dy| (µm)" : "" } };
   });
-  traces.push(withinArc());
-  const layout = {
-    ...baseLayout("Single-shot residual per trial (paper Fig. 13)"),
-    xaxis: { title: { text: "|dx| (µm)" }, rangemode: "tozero" },
-    yaxis: { title: { text: "|dy| (µm)" }, rangemode: "tozero" },
-    legend: { orientation: "h", y: -0.25 },
-    height: 360,
-  };
   return plot(node, traces, layout);
 }
 
@@ -49,10 +58,11 @@ export function plotCumulative(node, run) {
   const traces = [];
   for (const axis of ["x", "y"]) {
     const d = `d${axis}`;
+    const groups = run.trials.filter((t) => t[`error_${d}_um`] !== null); // unregistered loops have none
     // The groups behind each mean, faint, so the spread is visible beside the error bar.
     traces.push({
       type: "scatter", mode: "markers", name: `|error ${axis}| per group`, showlegend: false,
-      x: run.trials.map((t) => t.travel_um), y: run.trials.map((t) => Math.abs(t[`error_${d}_um`])),
+      x: groups.map((t) => t.travel_um), y: groups.map((t) => Math.abs(t[`error_${d}_um`])),
       marker: { color: AXIS_COLOUR[axis], size: 5, opacity: 0.3 }, hoverinfo: "x+y",
     }, {
       type: "scatter", mode: "lines+markers", name: `mean |error ${axis}|`,
@@ -90,7 +100,7 @@ export function plotIso(node, run) {
   const perTarget = [...((run.summary && run.summary.per_target) || [])].sort((a, b) => a.target_um - b.target_um);
   const traces = [];
   for (const [direction, key] of [["up", "↑"], ["down", "↓"]]) {
-    const visits = run.trials.filter((t) => t.direction === direction);
+    const visits = run.trials.filter((t) => t.direction === direction && t.deviation_um !== null);
     traces.push(band(perTarget, direction, key), {
       type: "scatter", mode: "lines", name: `mean ${key}`,
       x: perTarget.map((p) => p.target_um), y: perTarget.map((p) => p[`mean_${direction}_um`]),

@@ -38,13 +38,13 @@ export function renderBatch(run) {
   byId("val-batch-result").dataset.runId = String(run.id);
   byId("val-batch-meta").textContent = runMeta(run);
   const rows = Object.entries(summary).map(([model, s]) => [
-    { text: model, data: { model } }, String(s.n), formatFixedUm(s.max_um), formatFixedUm(s.mean_um),
+    { text: model, data: { model } }, String(s.n), String(s.unmatched ?? 0), formatFixedUm(s.max_um), formatFixedUm(s.mean_um),
     formatFixedUm(s.median_um), { text: formatShare(s.within_0p2_share), data: { share: s.within_0p2_share } },
     formatFixedUm(s.max_abs_dx_um), formatFixedUm(s.max_abs_dy_um),
     formatFixedUm(s.mean_abs_dx_um), formatFixedUm(s.mean_abs_dy_um),
   ]);
   fillTable(byId("val-batch-table"),
-    ["model", "n", "max |r|", "mean |r|", "median |r|", "within 0.2 µm", "max |dx|", "max |dy|",
+    ["model", "n", "not found", "max |r|", "mean |r|", "median |r|", "within 0.2 µm", "max |dx|", "max |dy|",
       "mean |dx|", "mean |dy|"], rows);
   return plotBatchScatter(byId("val-batch-plot"), run);
 }

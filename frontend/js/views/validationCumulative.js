@@ -40,7 +40,8 @@ export function renderCumulative(run) {
   byId("val-cum-meta").textContent = runMeta(run);
   const headline = byId("val-cum-slope");
   headline.textContent = `slope of mean |error| against travel: x ${slopeText(slope.x, slopeU.x)}, `
-    + `y ${slopeText(slope.y, slopeU.y)} (paper: within 0.02 µm per 1000 µm)`;
+    + `y ${slopeText(slope.y, slopeU.y)} (paper: within 0.02 µm per 1000 µm)`
+    + (summary.unmatched ? ` · ${summary.unmatched} loops not registered` : "");
   headline.dataset.slopeX = String(slope.x);
   headline.dataset.slopeY = String(slope.y);
   const rows = (summary.classes || []).map((c) => [

@@ -15,6 +15,7 @@ const JOB_KEY = "rigcal.validationJob";
 const state = { jobId: null, starting: false };
 
 export const isTestRunning = () => state.starting || state.jobId !== null;
+export const hasSavedJob = () => localStorage.getItem(JOB_KEY) !== null;
 
 function updateControls() {
   const busy = isTestRunning();

@@ -88,12 +88,12 @@ export function stopSingleLive() {
 
 // ---- the click ----
 
-// The image is scaled by CSS (object-fit: fill), so the click is mapped through the displayed box to
-// the frame's own pixels; the −0.5 turns the pixel's left edge into its centre convention.
+// The image is scaled by CSS (object-fit: fill), so the click is mapped through the image's displayed
+// box (inside the frame's border) to its own pixels; the −0.5 turns a pixel's left edge into its centre.
 function clickedPixel(event) {
   const img = byId("val-live");
   if (!img.naturalWidth) return null;
-  const rect = byId("val-live-frame").getBoundingClientRect();
+  const rect = img.getBoundingClientRect();
   const round = (value) => Math.round(value * 100) / 100;
   return {
     u_px: round(((event.clientX - rect.left) / rect.width) * img.naturalWidth - 0.5),
@@ -121,9 +121,9 @@ async function rememberDirections(rigId, trial) {
 
 async function onClick(event, { context, start, isBusy }) {
   if (isBusy()) return;
-  const pixel = clickedPixel(event);
-  if (!pixel) return;
   try {
+    const pixel = clickedPixel(event);
+    if (!pixel) throw fieldError("no live frame yet: wait for the image, then click", "u_px");
     const { rigId, setId, model } = context();
     if (!rigId) throw fieldError("no rig selected", "rig_id");
     if (!setId) throw fieldError("choose a coefficient set to test", "coefficient_set_id");
@@ -155,7 +155,7 @@ function residualRows(trial) {
     row("residual dy", formatSignedUm(trial.residual_dy_um), "residualDyUm", trial.residual_dy_um),
     row("|r|", formatFixedUm(trial.residual_um), "residualUm", trial.residual_um),
     row("clicked", `(${trial.u_px.toFixed(2)}, ${trial.v_px.toFixed(2)}) px`),
-    row("landed", !has(trial.landed_u_px) ? "not found"
+    row("landed", !has(trial.landed_u_px) ? `not found${trial.match_note ? `: ${trial.match_note}` : ""}`
       : `(${trial.landed_u_px.toFixed(2)}, ${trial.landed_v_px.toFixed(2)}) px`),
     row("command", `Δx ${formatSignedUm(trial.command_dx_um, 2)}, Δy ${formatSignedUm(trial.command_dy_um, 2)}`),
     row("match score", has(trial.match_score) ? Number(trial.match_score).toFixed(3) : "—"),

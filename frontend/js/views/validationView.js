@@ -10,7 +10,7 @@ import { resizePlots } from "../plots/common.js";
 import { bindBatchForm, renderBatch, setBatchDefaultModels } from "./validationBatch.js";
 import { bindCumulativeForm, renderCumulative } from "./validationCumulative.js";
 import { bindIsoForm, renderIso } from "./validationIso.js";
-import { attachToRunningJob, bindJobCard, isTestRunning, runTest } from "./validationJob.js";
+import { attachToRunningJob, bindJobCard, hasSavedJob, isTestRunning, runTest } from "./validationJob.js";
 import { refreshRuns } from "./validationRuns.js";
 import { bindSetPicker, chosenSetId, refreshSets } from "./validationSets.js";
 import { bindSingleShot, renderSingleShot, startSingleLive, stopSingleLive } from "./validationSingle.js";
@@ -26,7 +26,7 @@ const CARD = {
 };
 const plotNodes = () => ["val-batch-plot", "val-cum-plot", "val-iso-plot"].map(byId);
 
-const state = { getRigId: () => null, rigId: null, restored: false };
+const state = { getRigId: () => null, rigId: null, active: false, restored: false };
 
 async function showRun(run) {
   const render = RENDER[run.kind];
@@ -60,12 +60,22 @@ async function refreshLists() {
 
 const context = () => ({ rigId: state.rigId, setId: chosenSetId(), model: byId("val-model").value });
 
-async function start(test, body, label) {
-  const run = await runTest({ rigId: state.rigId, test, body, label });
-  if (run) await showRun(run);
-  refreshLists();
-  return run;
+// The live view pauses while a test runs: the job snaps its own frames, and a second stream of snaps
+// would compete with it for the camera (and, on a lab PC, for the CPU).
+async function withLivePaused(follow) {
+  stopSingleLive();
+  byId("val-live-caption").textContent = "live view paused while the test runs";
+  try {
+    const run = await follow();
+    if (run) await showRun(run);
+    refreshLists();
+    return run;
+  } finally {
+    if (state.active) startSingleLive(state.rigId);
+  }
 }
+
+const start = (test, body, label) => withLivePaused(() => runTest({ rigId: state.rigId, test, body, label }));
 
 async function restoreLastRun() {
   const saved = Number(localStorage.getItem(RUN_KEY));
@@ -79,17 +89,16 @@ async function restoreLastRun() {
 
 // Called by the tab bar; the live view streams only while the tab is shown.
 export function setValidationTabActive(active) {
+  state.active = active;
   if (!active) {
     stopSingleLive();
     return;
   }
   state.rigId = state.getRigId();
   byId("val-rig").textContent = state.rigId || "—";
-  startSingleLive(state.rigId);
   refreshLists();
-  attachToRunningJob().then((run) => {
-    if (run) showRun(run).then(refreshLists);
-  });
+  if (hasSavedJob() && !isTestRunning()) withLivePaused(attachToRunningJob); // a reload during a test
+  else if (!isTestRunning()) startSingleLive(state.rigId); // else it comes back when the test ends
   if (!state.restored) {
     state.restored = true;
     restoreLastRun();
