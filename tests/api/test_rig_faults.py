@@ -9,24 +9,15 @@ import time
 import httpx
 import pytest
 
-from rigcal.config import Settings
 from rigcal.devices.simulated.emulators.base import Fault
-from tests.conftest import LiveServer, wait_for_job
-
-RIG_FILE = """
-[[rig]]
-id = "asi"
-kind = "virtual-asi"
-line = "pty"
-"""
+from tests.conftest import wait_for_job
+from tests.helpers_rigs import find_stage_line, start_rig_file_server
 
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     """One server on a virtual-asi rig over a pty, shared by the module's tests (in order)."""
-    root = tmp_path_factory.mktemp("faults")
-    (root / "rig.toml").write_text(RIG_FILE)
-    server = LiveServer(Settings(data_dir=root / "data", rig_config=root / "rig.toml")).start()
+    server = start_rig_file_server(root=tmp_path_factory.mktemp("faults"))
     with httpx.Client(base_url=server.url, timeout=60) as client:
         yield server, client
     server.stop()
@@ -35,10 +26,6 @@ def live(tmp_path_factory):
 def _names_the_cut(message: str) -> bool:
     # Which call meets the dead pty first decides the words: a read (pyserial) or a write (EIO).
     return "device disconnected" in message or "Input/output error" in message
-
-
-def _line(server):
-    return server.state.rigs.get("asi").lines["asi-stage"]
 
 
 def _wait_for_frames(client, job_id: str, *, at_least: int, timeout_s: float = 60.0) -> None:
@@ -64,7 +51,7 @@ def test_a_stage_lost_mid_capture_fails_the_job_keeps_its_frames_and_faults_the_
     server, client = live
     job_id = client.post("/api/v1/rigs/asi/capture-sequences", json={"plan": "paper"}).json()["job_id"]
     _wait_for_frames(client, job_id, at_least=3)
-    _line(server).emulator.inject(Fault("disconnect_mid_move"))
+    find_stage_line(server).emulator.inject(Fault("disconnect_mid_move"))
     job = wait_for_job(client, job_id)
     assert job["state"] == "failed" and job["finish_reason"] == "device_fault"
     assert job["message"].startswith("stage 'asi-stage' failed: ") and _names_the_cut(job["message"]), job["message"]
@@ -96,7 +83,7 @@ def test_a_reconnect_that_fails_again_keeps_the_fault_with_its_new_message(live)
 
 def test_reconnect_clears_the_fault_and_a_second_capture_succeeds(live):
     server, client = live
-    _line(server).plug_in()
+    find_stage_line(server).plug_in()
     resp = client.post("/api/v1/rigs/asi/reconnect")
     assert resp.status_code == 200, resp.text
     rig = resp.json()

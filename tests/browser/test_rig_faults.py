@@ -10,20 +10,16 @@ import httpx
 import pytest
 from playwright.sync_api import Page, expect
 
-from rigcal.config import Settings
 from rigcal.devices.simulated.emulators.base import Fault
-from tests.conftest import LiveServer
+from tests.helpers_rigs import find_stage_line, start_rig_file_server
 
 TIMEOUT_MS = 10_000
-RIG_FILE = '[[rig]]\nid = "asi"\nkind = "virtual-asi"\nline = "pty"\n'
 
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     """A server on one virtual-asi rig (the ASI driver on a pty)."""
-    root = tmp_path_factory.mktemp("browser-faults")
-    (root / "rig.toml").write_text(RIG_FILE)
-    server = LiveServer(Settings(data_dir=root / "data", rig_config=root / "rig.toml")).start()
+    server = start_rig_file_server(root=tmp_path_factory.mktemp("browser-faults"))
     yield server
     server.stop()
 
@@ -35,7 +31,7 @@ def browser_context_args(live):
 
 
 def test_fault_banner_names_the_device_and_reconnect_clears_it(page: Page, live):
-    line = live.state.rigs.get("asi").lines["asi-stage"]
+    line = find_stage_line(live)
     page.goto("/")
     expect(page.locator("#rig-status")).to_have_text("idle", timeout=TIMEOUT_MS)
     expect(page.locator("#fault-banner")).to_be_hidden()
