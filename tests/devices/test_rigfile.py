@@ -214,3 +214,19 @@ def test_the_existing_virtual_kinds_load_unchanged(tmp_path):
     bench, ortho = registry.get("bench-1"), registry.get("ortho")
     assert bench.kind == "virtual" and bench.truth.preset == "backlash" and bench.stage.limits.y.max_um == 8000.0
     assert ortho.kind == "virtual-xyz" and sorted(ortho.sensors) == ["A", "B", "C"]
+
+
+@pytest.mark.parametrize("driver", ["asi", "prior", "zaber"])
+def test_each_virtual_driver_kind_runs_the_real_driver_on_a_pty(tmp_path, driver):
+    registry = load_rigs(path=write(tmp_path, f'[[rig]]\nid = "e"\nkind = "virtual-{driver}"\nseed = 2\n'
+                                    'limits = { x = [-2000, 2000], y = [-2000, 2000] }\n'))
+    rig = registry.get("e")
+    try:
+        assert rig.kind == f"virtual-{driver}" and type(rig.stage).__name__.lower() == f"{driver}stage"
+        rig.stage.move_abs(x_um=600.0, y_um=-450.0)
+        assert rig.stage.position().x_um == pytest.approx(600.0, abs=0.05)
+        assert rig.camera.snap().meta["true_lab_um"] == pytest.approx([600.0, -450.0], abs=2.0)
+        with pytest.raises(ValidationError):
+            rig.stage.move_abs(x_um=2500.0, y_um=0.0)  # the soft limits of the file, before any byte
+    finally:
+        registry.close()
