@@ -7,6 +7,7 @@ Each function returns the config dict the driver's own factory takes (`build_sta
 from pathlib import Path
 
 from rigcal.devices.drivers.keyence import get_head_format
+from rigcal.devices.interfaces import StageLimits
 from rigcal.devices.rigfile_fields import TableReader, read_limits
 from rigcal.errors import ValidationError
 
@@ -64,7 +65,7 @@ def _read_axes(stage: TableReader, *, driver: str) -> dict:
     return axes
 
 
-def read_stage_table(rig: TableReader) -> tuple[dict, "object"]:
+def read_stage_table(rig: TableReader) -> tuple[dict, StageLimits]:
     """Return the stage config dict and the soft travel limits (required for a real stage)."""
     stage = rig.sub("stage", required=True)
     driver = stage.read_choice("driver", STAGE_DRIVERS)
