@@ -62,6 +62,15 @@ def test_pure_grid_is_ambiguous_and_a_lost_feature_is_not_found():
     far = render_frame(optics=optics, stage_lab_um=(3000.0, 0.0), ruler=RulerPattern(seed=1), rng=rng)
     lost = locate_feature(before=before, after=far, u_px=600.0, v_px=450.0)
     assert not lost.found and lost.u_px is None
+    # The mirrored backlash camera sends a feature above the frame (v = −40): the grid still matches
+    # elsewhere at 0.955 against a second peak of 0.927 — a contrast of 0.38, found by a laxer rule (0.25).
+    mirrored = get_preset("backlash").optics
+    before = render_frame(optics=mirrored, stage_lab_um=(0.0, 0.0), ruler=RulerPattern(seed=1),
+                          rng=np.random.default_rng(2))
+    lab = unproject_px_to_lab(uv_px=np.array([[600.0, -40.0], [900.0, 300.0]]), optics=mirrored)
+    gone = render_frame(optics=mirrored, stage_lab_um=lab[0] - lab[1], ruler=RulerPattern(seed=1), rng=rng)
+    out = locate_feature(before=before, after=gone, u_px=900.0, v_px=300.0, template_px=193)
+    assert not out.found and "ambiguous" in out.reason, out
 
 
 def test_template_side_follows_the_pitch():

@@ -73,7 +73,7 @@ def _second_peak(scores: np.ndarray, col: int, row: int) -> float:
 
 def refine_match(*, template: np.ndarray, image: np.ndarray, col_px: float, row_px: float, anchor_col_px: float,
                  anchor_row_px: float) -> tuple[float, float]:
-    """Return where the template's anchor point lands in the image (sub-pixel), from an integer match near it.
+    """Return where the template's anchor point lands in the image (sub-pixel), from a match within a pixel.
 
     Gauss–Newton over a quadratic warp about the anchor (the landed point is its constant term; the other
     terms absorb the change of local scale and its curvature that distortion gives a feature moving across
@@ -134,7 +134,7 @@ def _coarse_match(a: np.ndarray, b: np.ndarray, u_px: float, v_px: float, templa
 
 
 def locate_feature(*, before: np.ndarray, after: np.ndarray, u_px: float, v_px: float, template_px: int = 241,
-                   min_score: float = 0.5, min_contrast: float = 0.25,
+                   min_score: float = 0.9, min_contrast: float = 0.5,
                    distortion: RadialDistortion | None = None) -> LocatedFeature:
     """Return where the feature seen at (u, v) in `before` appears in `after` (sub-pixel), or why it was not found.
 
