@@ -14,7 +14,7 @@ temporary database and frame store, exactly as the server builds them). Then, wi
 It prints figures and ratios and a PASS/MISS line per target of the issue; it asserts nothing.
 
 Run:   nice .venv/bin/python bench/validation.py [--presets typical,backlash] [--trials 50] [--groups 10]
-       [--iso-targets 8] [--iso-runs 5] [--seed 11]
+       [--iso-targets 8] [--iso-runs 5] [--seed 11] [--parts single,cumulative,iso]
 Method and measured output: docs/bench-validation.md.
 """
 
@@ -207,20 +207,26 @@ def run_preset(*, preset: str, args) -> dict:
     try:
         set_id = calibrate(state=state, rig=rig)
         ins = load_instruments(sessions=state.sessions, coefficient_set_id=set_id, models=["full"], rig=rig)
-        t0 = time.perf_counter()
-        print(f"  single shot: {args.trials} paired clicks (margin 100 px), start (0, 0) approached from below")
-        shots = print_single_shot(single_shot_batch(state=state, rig=rig, set_id=set_id, ins=ins, n=args.trials,
-                                                    seed=args.seed))
-        t1 = time.perf_counter()
-        print(f"  ({t1 - t0:.0f} s)\n  cumulative: classes {CLASSES}, {args.groups} groups, side {SIDE_UM:.0f} µm, "
-              "paired")
-        loops = print_cumulative(cumulative(state=state, rig=rig, set_id=set_id, ins=ins, groups=args.groups))
-        t2 = time.perf_counter()
-        print(f"  ({t2 - t1:.0f} s)\n  ISO 230-2 (app job): {args.iso_targets} targets, {args.iso_runs} runs, "
-              "overrun 100 µm, the ruler's usable span; figures in µm")
-        iso = iso230(state=state, rig=rig, set_id=set_id, args=args)
-        print(f"  ({time.perf_counter() - t2:.0f} s)")
-        return {"preset": preset, "shots": shots, "loops": loops, "iso": iso}
+        out = {"preset": preset}
+        if "single" in args.parts:
+            t0 = time.perf_counter()
+            print(f"  single shot: {args.trials} paired clicks (margin 100 px), start (0, 0) approached from below")
+            out["shots"] = print_single_shot(single_shot_batch(state=state, rig=rig, set_id=set_id, ins=ins,
+                                                               n=args.trials, seed=args.seed))
+            print(f"  ({time.perf_counter() - t0:.0f} s)")
+        if "cumulative" in args.parts:
+            t1 = time.perf_counter()
+            print(f"  cumulative: classes {CLASSES}, {args.groups} groups, side {SIDE_UM:.0f} µm, paired")
+            out["loops"] = print_cumulative(cumulative(state=state, rig=rig, set_id=set_id, ins=ins,
+                                                       groups=args.groups))
+            print(f"  ({time.perf_counter() - t1:.0f} s)")
+        if "iso" in args.parts:
+            t2 = time.perf_counter()
+            print(f"  ISO 230-2 (app job): {args.iso_targets} targets, {args.iso_runs} runs, overrun 100 µm, the "
+                  "ruler's usable span; figures in µm")
+            out["iso"] = iso230(state=state, rig=rig, set_id=set_id, args=args)
+            print(f"  ({time.perf_counter() - t2:.0f} s)")
+        return out
     finally:
         state.runner.shutdown()
         state.engine.dispose()
@@ -229,15 +235,19 @@ def run_preset(*, preset: str, args) -> dict:
 def print_targets(results: list) -> None:
     print("\n=== targets " + "=" * 80)
     for r in results:
-        full, orc = r["shots"]["full"][0], r["shots"]["oracle"][0]
-        rows = [("full max ≤ 0.25 µm", f"{full.max_um:.3f} µm", full.max_um <= 0.25),
-                ("full ≥ 82 % within 0.2 µm", f"{100 * full.within_0p2_share:.1f} %", full.within_0p2_share >= 0.82)]
-        loops = r["loops"]["full"]
-        worst = max(abs(loops.slope_x_um_per_1000um), abs(loops.slope_y_um_per_1000um))
-        rows.append(("full cumulative ≤ 0.02 µm per 1000 µm", f"{worst:.4f}", worst <= 0.02))
-        if r["preset"] == "typical":
-            ratio = full.median_um / orc.median_um
-            rows.append(("full median ≤ 1.1× oracle", f"{ratio:.3f}×", ratio <= 1.1))
+        rows = []
+        if "shots" in r:
+            full, orc = r["shots"]["full"][0], r["shots"]["oracle"][0]
+            rows += [("full max ≤ 0.25 µm", f"{full.max_um:.3f} µm", full.max_um <= 0.25),
+                     ("full ≥ 82 % within 0.2 µm", f"{100 * full.within_0p2_share:.1f} %",
+                      full.within_0p2_share >= 0.82)]
+            if r["preset"] == "typical":
+                ratio = full.median_um / orc.median_um
+                rows.append(("full median ≤ 1.1× oracle", f"{ratio:.3f}×", ratio <= 1.1))
+        if "loops" in r:
+            loops = r["loops"]["full"]
+            worst = max(abs(loops.slope_x_um_per_1000um), abs(loops.slope_y_um_per_1000um))
+            rows.append(("full cumulative ≤ 0.02 µm per 1000 µm", f"{worst:.4f}", worst <= 0.02))
         for name, value, ok in rows:
             print(f"  {r['preset']:9s} {name:42s} {value:>12s}  {'PASS' if ok else 'MISS'}")
 
@@ -250,6 +260,7 @@ def main() -> None:
     parser.add_argument("--iso-targets", type=int, default=8)
     parser.add_argument("--iso-runs", type=int, default=5)
     parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--parts", default="single,cumulative,iso", help="which tests to run")
     args = parser.parse_args()
     print(f"RigCal validation benchmark — seed {args.seed}, python {platform.python_version()}, numpy "
           f"{np.__version__}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start")
