@@ -196,3 +196,57 @@ def test_bad_parameters_are_named_by_the_page_and_by_the_api(page: Page, server,
     expect(message).to_contain_text(error["message"])
     expect(message.locator(".field")).to_have_text("margin_px")
     expect(page.locator("#val-batch-start")).to_be_enabled()
+
+
+def run_from_page(page: Page, server: str, start_id: str, route: str, result_id: str) -> dict:
+    """Press a test's Start, wait for its result card, and return the stored run it shows."""
+    started = lambda r: r.url.endswith(f"/rigs/{RIG}/{route}")  # noqa: E731 (one route per call)
+    with page.expect_response(started, timeout=POST_TIMEOUT_MS) as created:
+        page.locator(f"#{start_id}").click()
+    job_id = started_job(created.value)
+    expect(page.locator(f"#{result_id}")).to_have_attribute("data-run-id", re.compile(r"\d+"),
+                                                            timeout=TRIAL_TIMEOUT_MS)
+    _, job = call(server, "GET", f"/jobs/{job_id}")
+    assert job["state"] == "succeeded", job
+    assert page.locator(f"#{result_id}").get_attribute("data-run-id") == str(job["result"]["run_id"])
+    return call(server, "GET", f"/validation-runs/{job['result']['run_id']}")[1]
+
+
+def test_the_cumulative_and_iso_tests_show_their_stored_figures(page: Page, server, set_id):
+    open_validation_tab(page, server, set_id)
+    # The smallest runs that still give every figure: two classes of one loop, two targets of two runs.
+    page.locator("#val-cum-classes").fill("1, 2")
+    page.locator("#val-cum-groups").fill("1")
+    run = run_from_page(page, server, "val-cum-start", "cumulative-test", "val-cum-result")
+    assert run["params"]["classes"] == [1, 2] and run["params"]["groups"] == 1
+    slope = page.locator("#val-cum-slope")
+    assert float(slope.get_attribute("data-slope-x")) == run["summary"]["slope_um_per_1000um"]["x"]
+    assert float(slope.get_attribute("data-slope-y")) == run["summary"]["slope_um_per_1000um"]["y"]
+    expect(slope).to_contain_text("µm per 1000 µm")
+    for stored in run["summary"]["classes"]:
+        key = page.locator(f'th[data-class-k="{stored["class_k"]}"]')
+        row = page.locator("#val-cum-table tbody tr").filter(has=key)
+        expect(row.locator("td").nth(2)).to_contain_text(f"{stored['mean_abs_dx_um']:.3f} µm")
+    expect(page.locator("#val-cum-plot")).to_have_attribute("data-plotted", "true", timeout=30_000)
+
+    page.locator("#val-iso-targets").fill("2")
+    page.locator("#val-iso-runs").fill("2")
+    run = run_from_page(page, server, "val-iso-start", "iso230-test", "val-iso-result")
+    summary = run["summary"]
+    for key in ("A_um", "A_up_um", "A_down_um", "R_um", "B_um", "E_um", "E_up_um", "E_down_um", "M_um"):
+        expect(page.locator(f'#val-iso-figures td[data-key="{key}"]')).to_have_text(f"{summary[key]:.3f} µm")
+    expect(page.locator("#val-iso-table tbody tr")).to_have_count(len(summary["per_target"]))
+    expect(page.locator("#val-iso-plot")).to_have_attribute("data-plotted", "true", timeout=30_000)
+
+
+def test_a_stored_run_is_reopened_from_the_list(page: Page, server, set_id):
+    _, runs = call(server, "GET", f"/validation-runs?rig_id={RIG}&kind=single_shot")
+    assert runs, "the click test stores a single-shot run first"
+    run_id = runs[-1]["id"]
+    open_validation_tab(page, server, set_id)
+    page.locator(f'#val-runs tr[data-run-id="{run_id}"] button').click()
+    expect(page.locator("#val-single-result")).to_have_attribute("data-run-id", str(run_id), timeout=TIMEOUT_MS)
+    expect(page.locator("#val-after")).to_have_attribute("data-run-id", str(run_id), timeout=TIMEOUT_MS)
+    _, run = call(server, "GET", f"/validation-runs/{run_id}")
+    expect(page.locator("#val-single-result [data-residual-um] .value")).to_have_text(
+        f"{run['trials'][0]['residual_um']:.3f} µm")

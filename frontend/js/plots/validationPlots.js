@@ -11,7 +11,7 @@ const DIRECTION_COLOUR = { up: "#2456a6", down: "#b3261e" };
 const WITHIN_UM = 0.2; // DESIGN.md: "within 0.2 µm" is the Euclidean residual
 
 // The 0.2 µm boundary in the |dx|, |dy| quadrant: a trial inside it counts as within.
-function withinArc(axes, showlegend) {
+function buildWithinArc(axes, showlegend) {
   const steps = 40;
   const angles = Array.from({ length: steps + 1 }, (_, i) => (i / steps) * (Math.PI / 2));
   return {
@@ -44,7 +44,7 @@ export function plotBatchScatter(node, run) {
       text: trials.map((t) => `trial ${t.index}, |r| = ${t.residual_um.toFixed(3)} µm`),
       marker: { color: MODEL_COLOUR[model] || "#555", size: 7, opacity: 0.8 },
       hovertemplate: "|dx| %{x:.3f} µm, |dy| %{y:.3f} µm<br>%{text}<extra>%{fullData.name}</extra>",
-    }, withinArc(axes, i === 0));
+    }, buildWithinArc(axes, i === 0));
     const left = i * (width + gap);
     layout[`xaxis${n}`] = { domain: [left, left + width], rangemode: "tozero", anchor: `y${n}`,
       title: { text: `|dx| (µm) · ${model}` } };
@@ -84,7 +84,7 @@ export function plotCumulative(node, run) {
 }
 
 // One direction's ±2s band as a closed polygon (out along +2s, back along −2s).
-function band(perTarget, direction, key) {
+function buildBand(perTarget, direction, key) {
   const mean = perTarget.map((p) => p[`mean_${direction}_um`]);
   const s = perTarget.map((p) => p[`s_${direction}_um`]);
   const x = perTarget.map((p) => p.target_um);
@@ -101,7 +101,7 @@ export function plotIso(node, run) {
   const traces = [];
   for (const [direction, key] of [["up", "↑"], ["down", "↓"]]) {
     const visits = run.trials.filter((t) => t.direction === direction && t.deviation_um !== null);
-    traces.push(band(perTarget, direction, key), {
+    traces.push(buildBand(perTarget, direction, key), {
       type: "scatter", mode: "lines", name: `mean ${key}`,
       x: perTarget.map((p) => p.target_um), y: perTarget.map((p) => p[`mean_${direction}_um`]),
       line: { color: DIRECTION_COLOUR[direction], width: 2 },

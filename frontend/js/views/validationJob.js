@@ -24,14 +24,14 @@ function updateControls() {
   byId("val-live-frame").classList.toggle("busy", busy);
 }
 
-function release() {
+function releaseJob() {
   localStorage.removeItem(JOB_KEY);
   state.jobId = null;
   state.starting = false;
   updateControls();
 }
 
-async function readRun(job, label) {
+async function readJobRun(job, label) {
   const runId = job.result ? job.result.run_id : undefined;
   if (job.state === "succeeded") showInfo(`${label}: run ${runId} stored.`);
   else if (job.state === "cancelled") showInfo(`${label} cancelled; run ${runId ?? "—"} keeps the trials done.`);
@@ -40,17 +40,17 @@ async function readRun(job, label) {
   return getValidationRun(runId);
 }
 
-async function follow(jobId, label) {
+async function followJob(jobId, label) {
   state.jobId = jobId;
   state.starting = false;
   localStorage.setItem(JOB_KEY, JSON.stringify({ jobId, label }));
   updateControls();
   try {
     const job = await watchJob(jobId, (update) => renderJobBadge("val", update)).done;
-    release(); // reading and drawing the run must not keep the Start buttons disabled
-    return await readRun(job, label);
+    releaseJob(); // reading and drawing the run must not keep the Start buttons disabled
+    return await readJobRun(job, label);
   } finally {
-    release();
+    releaseJob();
   }
 }
 
@@ -64,12 +64,12 @@ export async function runTest({ rigId, test, body, label }) {
   try {
     const created = await startValidation(rigId, test, body);
     renderJobBadge("val", { state: "queued", progress: 0, message: label });
-    return await follow(created.job_id, label);
+    return await followJob(created.job_id, label);
   } catch (err) {
     showError(err);
     return null;
   } finally {
-    release();
+    releaseJob();
   }
 }
 
@@ -107,7 +107,7 @@ export async function attachToRunningJob() {
   }
   renderJobBadge("val", job);
   try {
-    return await follow(job.id, saved.label || "validation test");
+    return await followJob(job.id, saved.label || "validation test");
   } catch (err) {
     showError(err);
     return null;

@@ -12,7 +12,7 @@ const KIND_LABEL = {
 
 let token = 0;
 
-function headline(run) {
+function describeRun(run) {
   const s = run.summary || {};
   if (run.kind === "single_shot") {
     const first = Object.values(s)[0];
@@ -30,15 +30,14 @@ function headline(run) {
   return "—";
 }
 
-function row(run, onOpen) {
+function buildRow(run, onOpen) {
   const open = el("button", { className: "link", text: String(run.id) });
   open.type = "button";
   open.title = `open run ${run.id}`;
   open.addEventListener("click", () => onOpen(run.id));
-  const models = run.model || "paired";
-  const tr = el("tr", {}, el("td", {}, open), el("td", { text: KIND_LABEL[run.kind] || run.kind }),
-    el("td", { text: models }), el("td", { text: String(run.coefficient_set_id) }),
-    el("td", { text: formatCreated(run.created_at) }), el("td", { className: "headline", text: headline(run) }));
+  const cells = [KIND_LABEL[run.kind] || run.kind, run.model || "—", String(run.coefficient_set_id),
+    formatCreated(run.created_at)].map((text) => el("td", { text }));
+  const tr = el("tr", {}, el("td", {}, open), ...cells, el("td", { className: "headline", text: describeRun(run) }));
   tr.dataset.runId = String(run.id);
   return tr;
 }
@@ -51,7 +50,7 @@ export async function refreshRuns(rigId, onOpen) {
   try {
     const runs = await listValidationRuns(rigId);
     if (mine !== token) return runs;
-    byId("val-runs").replaceChildren(...runs.map((run) => row(run, onOpen)));
+    byId("val-runs").replaceChildren(...runs.map((run) => buildRow(run, onOpen)));
     status.textContent = runs.length === 0 ? `no validation runs on rig ${rigId} yet` : "";
     return runs;
   } catch (err) {

@@ -28,7 +28,7 @@ function rememberId(id) {
   localStorage.setItem(KNOWN_KEY, JSON.stringify([...new Set([...knownIds(), id])]));
 }
 
-async function header(id) {
+async function readHeader(id) {
   if (!cache.has(id)) {
     try {
       const set = await getCoefficientSet(id);
@@ -41,9 +41,9 @@ async function header(id) {
   return cache.get(id);
 }
 
-const belongs = (set, rigId) => set && (set.rig_id === null || set.rig_id === rigId);
+const isOfRig = (set, rigId) => set && (set.rig_id === null || set.rig_id === rigId);
 
-function option(set) {
+function buildOption(set) {
   const node = el("option", {
     text: `set ${set.id} · capture ${set.capture_id} · ${formatCreated(set.created_at).slice(0, 16)} UTC`,
   });
@@ -55,19 +55,20 @@ function option(set) {
 export async function refreshSets(rigId, usedIds = []) {
   const mine = ++token;
   const select = byId("val-set");
-  const previous = select.value || localStorage.getItem(CHOSEN_KEY) || "";
+  // The technician's last choice (kept on every change) wins over what a slower refresh left shown.
+  const previous = localStorage.getItem(CHOSEN_KEY) || select.value;
   const ids = [...new Set([...knownIds(), Number(localStorage.getItem(CALIBRATION_SET_KEY)), ...usedIds])]
     .filter((id) => Number.isInteger(id) && id >= 1);
   let sets;
   try {
-    sets = await Promise.all(ids.map(header));
+    sets = await Promise.all(ids.map(readHeader));
   } catch (err) {
     byId("val-set-status").textContent = `could not read the coefficient sets: ${err.message}`;
     return;
   }
   if (mine !== token) return;
-  const shown = sets.filter((set) => belongs(set, rigId)).sort((a, b) => b.id - a.id);
-  select.replaceChildren(...shown.map(option));
+  const shown = sets.filter((set) => isOfRig(set, rigId)).sort((a, b) => b.id - a.id);
+  select.replaceChildren(...shown.map(buildOption));
   if (shown.some((set) => String(set.id) === previous)) select.value = previous;
   byId("val-set-status").textContent = shown.length === 0
     ? `no coefficient set of rig ${rigId} known here yet: calibrate one on the Calibration tab, or add its id` : "";
@@ -87,16 +88,14 @@ async function addSet(event, rigId) {
   cache.delete(id);
   try {
     const set = await getCoefficientSet(id);
-    if (!belongs(set, rigId())) {
+    if (!isOfRig(set, rigId())) {
       showError(Object.assign(new Error(`coefficient set ${id} belongs to rig ${set.rig_id}, not ${rigId()}`),
         { field: "coefficient_set_id" }));
       return;
     }
     rememberId(id);
     localStorage.setItem(CHOSEN_KEY, String(id));
-    byId("val-set").value = "";
     await refreshSets(rigId());
-    byId("val-set").value = String(id);
     byId("val-set-id").value = "";
   } catch (err) {
     showError(err);

@@ -21,7 +21,7 @@ const has = (value) => value !== null && value !== undefined;
 const live = { poller: null, generation: 0, counter: 0 };
 const backlash = { rigId: null, position: null, dirX: 0, dirY: 0 };
 
-function svgNode(tag, attrs) {
+function createSvgNode(tag, attrs) {
   const node = document.createElementNS(SVG_NS, tag);
   Object.entries(attrs).forEach(([key, value]) => node.setAttribute(key, String(value)));
   return node;
@@ -34,24 +34,24 @@ function drawOverlay(svg, widthPx, heightPx, landed) {
   const cy = heightPx / 2;
   svg.setAttribute("viewBox", `0 0 ${widthPx} ${heightPx}`);
   const nodes = [
-    svgNode("line", { class: "crosshair", x1: 0, y1: cy, x2: widthPx, y2: cy }),
-    svgNode("line", { class: "crosshair", x1: cx, y1: 0, x2: cx, y2: heightPx }),
-    svgNode("circle", { class: "crosshair", cx, cy, r: 12 }),
+    createSvgNode("line", { class: "crosshair", x1: 0, y1: cy, x2: widthPx, y2: cy }),
+    createSvgNode("line", { class: "crosshair", x1: cx, y1: 0, x2: cx, y2: heightPx }),
+    createSvgNode("circle", { class: "crosshair", cx, cy, r: 12 }),
   ];
   if (landed) {
     const x = landed.u_px + 0.5;
     const y = landed.v_px + 0.5;
     const r = LANDED_RADIUS_PX;
-    nodes.push(svgNode("circle", { class: "val-landed", id: "val-landed", cx: x, cy: y, r }),
-      svgNode("line", { class: "val-landed", x1: x - r, y1: y, x2: x + r, y2: y }),
-      svgNode("line", { class: "val-landed", x1: x, y1: y - r, x2: x, y2: y + r }));
+    nodes.push(createSvgNode("circle", { class: "val-landed", id: "val-landed", cx: x, cy: y, r }),
+      createSvgNode("line", { class: "val-landed", x1: x - r, y1: y, x2: x + r, y2: y }),
+      createSvgNode("line", { class: "val-landed", x1: x, y1: y - r, x2: x, y2: y + r }));
   }
   svg.replaceChildren(...nodes);
 }
 
 // ---- the live view ----
 
-async function refresh(rigId, gen) {
+async function refreshFrame(rigId, gen) {
   live.counter += 1;
   const t = `v${live.counter}`;
   const fresh = await loadOffscreen(cameraFrameUrl(rigId, t));
@@ -77,7 +77,7 @@ export function startSingleLive(rigId) {
   stopSingleLive();
   live.generation += 1;
   const gen = live.generation;
-  if (rigId) live.poller = startPoller(() => refresh(rigId, gen), FRAME_INTERVAL_MS);
+  if (rigId) live.poller = startPoller(() => refreshFrame(rigId, gen), FRAME_INTERVAL_MS);
 }
 
 export function stopSingleLive() {
@@ -90,7 +90,7 @@ export function stopSingleLive() {
 
 // The image is scaled by CSS (object-fit: fill), so the click is mapped through the image's displayed
 // box (inside the frame's border) to its own pixels; the −0.5 turns a pixel's left edge into its centre.
-function clickedPixel(event) {
+function mapClickToPixel(event) {
   const img = byId("val-live");
   if (!img.naturalWidth) return null;
   const rect = img.getBoundingClientRect();
@@ -101,7 +101,7 @@ function clickedPixel(event) {
   };
 }
 
-async function knownDirections(rigId) {
+async function readKnownDirections(rigId) {
   if (backlash.rigId !== rigId || !backlash.position) return { prev_dir_x: 0, prev_dir_y: 0 };
   const { position } = await getRig(rigId);
   const still = position && position.x_um === backlash.position.x_um && position.y_um === backlash.position.y_um;
@@ -122,12 +122,12 @@ async function rememberDirections(rigId, trial) {
 async function onClick(event, { context, start, isBusy }) {
   if (isBusy()) return;
   try {
-    const pixel = clickedPixel(event);
+    const pixel = mapClickToPixel(event);
     if (!pixel) throw fieldError("no live frame yet: wait for the image, then click", "u_px");
     const { rigId, setId, model } = context();
     if (!rigId) throw fieldError("no rig selected", "rig_id");
     if (!setId) throw fieldError("choose a coefficient set to test", "coefficient_set_id");
-    const dirs = await knownDirections(rigId);
+    const dirs = await readKnownDirections(rigId);
     const body = { coefficient_set_id: setId, model, ...pixel, ...dirs };
     const run = await start("single-shot", body, `single shot at (${pixel.u_px}, ${pixel.v_px}) px`);
     if (run && run.trials.length > 0) await rememberDirections(rigId, run.trials[0]);
@@ -143,7 +143,7 @@ export function bindSingleShot(options) {
 
 // ---- the stored trial ----
 
-function residualRows(trial) {
+function buildResidualRows(trial) {
   const row = (label, text, key, value) => {
     const node = el("p", { className: "val-residual-row" }, el("span", { className: "label", text: label }),
       el("span", { className: "value", text }));
@@ -175,7 +175,7 @@ export function renderSingleShot(run) {
     box.replaceChildren(el("p", { className: "hint", text: `run ${run.id} holds no trial (cancelled before it)` }));
     return;
   }
-  box.replaceChildren(el("p", { className: "set-meta", text: runMeta(run) }), ...residualRows(trial));
+  box.replaceChildren(el("p", { className: "set-meta", text: runMeta(run) }), ...buildResidualRows(trial));
   const img = byId("val-after");
   img.onload = () => {
     const landed = has(trial.landed_u_px) ? { u_px: trial.landed_u_px, v_px: trial.landed_v_px } : null;
