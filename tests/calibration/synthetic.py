@@ -14,14 +14,14 @@ from rigcal.sequences.plans import make_paper_plan
 
 
 def make_synthetic_capture(*, preset: str, seed: int, track_sigma_px: float = 0.015, line_sigma_px: float = 0.02,
-                           points_per_pair: int = 120, moves_per_leg: int = 10):
-    """Run the paper plan on a virtual stage and observe it exactly through the true optics, plus noise."""
+                           points_per_pair: int = 120, moves_per_leg: int = 10, plan=None):
+    """Run a plan (default: the paper's) on a virtual stage and observe it through the true optics, plus noise."""
     truth = get_preset(preset)
     optics = truth.optics
     rng = np.random.default_rng(seed)
     stage = VirtualStage(truth=truth.stage, limits=DEFAULT_LIMITS, clock=SimClock(), seed=seed)
     step_x, step_y = optics.width_px * optics.um_per_px / 2, optics.height_px * optics.um_per_px / 2
-    plan = make_paper_plan(x0_um=0, y0_um=0, step_x_um=step_x, step_y_um=step_y, moves_per_leg=moves_per_leg)
+    plan = plan or make_paper_plan(x0_um=0, y0_um=0, step_x_um=step_x, step_y_um=step_y, moves_per_leg=moves_per_leg)
     cmds, labs = [], []
     for step in plan.steps:
         here = stage.position()

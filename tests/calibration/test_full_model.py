@@ -100,3 +100,37 @@ def test_without_a_ruler_the_stage_is_reported_relative_to_the_nominal_scale():
     assert model.values["theta_deg"] == pytest.approx(truth.optics.theta_deg, abs=0.005)
     assert model.values["scale_xp"] == pytest.approx(truth.stage.scale_xp, abs=5e-5)
     assert model.values["squareness_deg"] == pytest.approx(truth.stage.squareness_deg, abs=0.01)
+
+
+def test_find_unmeasured_names_directions_never_moved_and_axes_never_reversed():
+    from rigcal.calibration.full_model import find_unmeasured
+
+    serpentine = np.array([[0, 0], [300, 0], [300, 0], [0, 225], [-300, 0], [-300, 0], [0, 225]], float)
+    assert find_unmeasured(commands_um=serpentine, start_dir=(1, 1)) == {"scale_ym", "backlash_y_um"}
+    # an approach from below counts as a direction: one −y move then reverses the axis
+    with_down = np.vstack([serpentine, [[0, -225]]])
+    assert find_unmeasured(commands_um=with_down, start_dir=(1, 1)) == set()
+    assert find_unmeasured(commands_um=np.array([[0, 0], [5, 0], [0, 5]], float), start_dir=(0, 0)) == {
+        "scale_xm", "scale_ym", "backlash_x_um", "backlash_y_um"}
+
+
+def test_a_plan_without_minus_y_moves_fixes_what_it_cannot_measure():
+    # A 3×3 serpentine never moves −y: scale_ym and the y backlash must stay at zero (they once wandered
+    # to 764 and 7.5e7 µm and sent click-to-centre 50 mm away), and the compensation stays sane.
+    from rigcal.devices.simulated.truth import get_preset
+    from rigcal.sequences.plans import make_serpentine_plan
+
+    optics = get_preset("backlash").optics
+    plan = make_serpentine_plan(x0_um=0, y0_um=0, step_x_um=optics.width_px * optics.um_per_px / 2,
+                                step_y_um=optics.height_px * optics.um_per_px / 2, columns=3, rows=3)
+    data, J0, truth = make_synthetic_capture(preset="backlash", seed=5, points_per_pair=60, plan=plan)
+    model = fit_rig_model(data=data, J0=J0)
+    assert {"scale_ym", "backlash_y_um"} <= set(model.zeroed)
+    assert model.values["scale_ym"] == 0.0 and model.values["backlash_y_um"] == 0.0
+    expected = true_values(truth)
+    assert abs(model.values["theta_deg"] - expected["theta_deg"]) <= 0.005
+    for prev in (-1, 0, 1):
+        cx, cy, _, _ = command_for_displacement(dx_um=0.0, dy_um=-100.0, errors=model.stage, prev_dir_x=prev,
+                                                prev_dir_y=prev)
+        # x: the squareness term (0.2 µm) plus, after a reversal, the x backlash (3 µm); y: nominal
+        assert abs(cx) < 3.5 and abs(cy + 100.0) < 1.0

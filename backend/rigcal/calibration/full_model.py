@@ -100,22 +100,40 @@ def _free_mask(*, data: FitData, n_params: int, fixed: set[str]) -> np.ndarray:
     return free
 
 
+def find_unmeasured(*, commands_um: np.ndarray, start_dir: tuple[int, int]) -> set[str]:
+    """Return the stage parameters a plan never exercises: a direction never moved, an axis never reversed."""
+    out: set[str] = set()
+    for axis, col in (("x", 0), ("y", 1)):
+        c = np.asarray(commands_um, dtype=float)[:, col]
+        if not np.any(c > 0):
+            out.add(f"scale_{axis}p")
+        if not np.any(c < 0):
+            out.add(f"scale_{axis}m")
+        # Backlash shows only as a difference between directions; the first frame's approach counts.
+        directions = {int(np.sign(v)) for v in c if v != 0} | ({start_dir[col]} if start_dir[col] else set())
+        if directions != {-1, 1}:
+            out.add(f"backlash_{axis}_um")
+    return out
+
+
 def fit_rig_model(*, data: FitData, J0: np.ndarray) -> FullModel:
     """Fit the full model, fix at zero what the data cannot tell from zero, refit and derive."""
     x0 = _initial_vector(data=data, J0=J0)
-    fixed: set[str] = set()
-    result = fit_full_model(data=data, x0=x0, free=_free_mask(data=data, n_params=len(x0), fixed=fixed))
+    # Parameters the plan cannot measure at all are fixed from the start (they would only wander).
+    unmeasured = find_unmeasured(commands_um=data.commands_um, start_dir=data.start_dir)
+    result = fit_full_model(data=data, x0=x0, free=_free_mask(data=data, n_params=len(x0), fixed=unmeasured))
     std = np.sqrt(np.clip(np.diag(result.cov), 0, None))
-    weak = {n for n in SHRINKABLE if abs(result.x[IDX[n]]) < 2.0 * std[IDX[n]]}
+    weak = {n for n in SHRINKABLE if n not in unmeasured and abs(result.x[IDX[n]]) < 2.0 * std[IDX[n]]}
     if weak:
         x1 = result.x.copy()
         for name in weak:
             x1[IDX[name]] = 0.0
         first = result
-        result = fit_full_model(data=data, x0=x1, free=_free_mask(data=data, n_params=len(x0), fixed=weak),
+        result = fit_full_model(data=data, x0=x1, free=_free_mask(data=data, n_params=len(x0),
+                                                                  fixed=weak | unmeasured),
                                 rounds=1, sigmas=(result.sigma_corr_px, result.sigma_line_um, result.sigma_stage_um))
         result = replace(result, cov=_cov_before_selection(first.cov, fixed=[IDX[n] for n in weak]))
-    return _assemble(data=data, result=result, zeroed=tuple(sorted(weak)))
+    return _assemble(data=data, result=result, zeroed=tuple(sorted(weak | unmeasured)))
 
 
 def _cov_before_selection(cov: np.ndarray, *, fixed: list[int]) -> np.ndarray:

@@ -49,6 +49,11 @@ def solve_levmar(*, fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[np.n
         grad = J.T @ f
         if np.max(np.abs(grad) / d) <= gtol * max(cost, 1e-300) ** 0.5:
             return LevMarResult(x, J, cost, n_fev, n_jev, True, "gradient below gtol")
+        # A column the residuals do not depend on (beyond finite-difference noise) must not move at all.
+        dead = np.linalg.norm(J, axis=0) <= 1e-9 * max(float(d.max()), 1e-300)
+        H[dead, :] = 0.0
+        H[:, dead] = 0.0
+        grad[dead] = 0.0
         w, V = np.linalg.eigh(H / np.outer(d, d))
         # Converged when even the undamped Gauss–Newton step promises no more than ftol of the cost.
         c = V.T @ (grad / d)
