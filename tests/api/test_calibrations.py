@@ -34,6 +34,14 @@ def test_calibration_job_stores_a_coefficient_set_with_both_models(calibrated):
     assert "theta_deg" in body["paper_model"]
 
 
+def test_coefficient_sets_are_listed_per_rig(calibrated):
+    _, client, capture_id, job = calibrated
+    set_id = job["result"]["coefficient_set_id"]
+    listed = client.get("/api/v1/coefficient-sets", params={"rig_id": "virtual"}).json()
+    assert [(s["id"], s["capture_id"], s["rig_id"]) for s in listed][:1] == [(set_id, capture_id, "virtual")]
+    assert client.get("/api/v1/coefficient-sets", params={"rig_id": "virtual-xyz"}).json() == []
+
+
 def test_registrations_and_tile_configuration(calibrated):
     _, client, _, job = calibrated
     set_id = job["result"]["coefficient_set_id"]

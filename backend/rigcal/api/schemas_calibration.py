@@ -41,6 +41,15 @@ class MoveCommandRead(BaseModel):
     model: str
 
 
+class CoefficientSetListItemRead(BaseModel):
+    id: int
+    capture_id: int
+    rig_id: str | None
+    objective: str | None
+    binning: int
+    created_at: datetime
+
+
 class CoefficientSetRead(BaseModel):
     id: int
     capture_id: int

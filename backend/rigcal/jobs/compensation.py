@@ -93,6 +93,11 @@ def read_coefficient_set(*, sessions, coefficient_set_id: int) -> dict:
             "full_model": full, "paper_model": r.paper_model.get("table", r.paper_model)}
 
 
+def list_coefficient_sets(*, sessions, rig_id: str | None = None) -> list[dict]:
+    """Return the newest coefficient sets (of a rig, and those of no rig), headers only."""
+    return coefficients_repo.list_coefficient_sets(sessions=sessions, rig_id=rig_id)
+
+
 def read_registrations(*, sessions, coefficient_set_id: int) -> list[dict]:
     """Return the per-pair registration results behind a coefficient set."""
     return coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id).registrations

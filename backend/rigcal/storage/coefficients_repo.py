@@ -1,5 +1,6 @@
 """Persistence of coefficient sets."""
 
+from sqlalchemy import or_, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from rigcal.errors import NotFoundError
@@ -21,3 +22,15 @@ def get_coefficient_set(*, sessions: sessionmaker[Session], coefficient_set_id: 
         if record is None:
             raise NotFoundError(f"no coefficient set {coefficient_set_id}", field="coefficient_set_id")
         return record
+
+
+def list_coefficient_sets(*, sessions: sessionmaker[Session], rig_id: str | None = None,
+                          limit: int = 200) -> list[dict]:
+    """Return the newest coefficient sets' headers; with rig_id, those of that rig (or of no rig: imports)."""
+    query = select(CoefficientSetRecord.id, CoefficientSetRecord.capture_id, CoefficientSetRecord.rig_id,
+                   CoefficientSetRecord.objective, CoefficientSetRecord.binning, CoefficientSetRecord.created_at)
+    if rig_id is not None:
+        query = query.where(or_(CoefficientSetRecord.rig_id == rig_id, CoefficientSetRecord.rig_id.is_(None)))
+    with sessions() as session:
+        rows = session.execute(query.order_by(CoefficientSetRecord.id.desc()).limit(limit)).all()
+    return [row._asdict() for row in rows]

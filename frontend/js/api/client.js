@@ -97,6 +97,8 @@ export const startCalibration = (captureId) =>
 
 const setPath = (setId) => `/coefficient-sets/${encodeURIComponent(setId)}`;
 export const getCoefficientSet = (setId) => request("GET", setPath(setId));
+export const listCoefficientSets = (rigId) =>
+  request("GET", `/coefficient-sets?rig_id=${encodeURIComponent(rigId)}`);
 export const getRegistrations = (setId) => request("GET", `${setPath(setId)}/registrations`);
 export const tileConfigurationUrl = (setId) => `${BASE}${setPath(setId)}/tile-configuration`;
 

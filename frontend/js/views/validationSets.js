@@ -1,9 +1,8 @@
-// The coefficient-set picker of the Validation tab. The API has no list of sets, so the candidates are
-// the sets this tab was given (kept in localStorage), the Calibration tab's last set, and the sets the
-// rig's stored runs used; each is read once and kept only when it belongs to the selected rig (a set
-// of another rig would be refused, 409).
+// The coefficient-set picker of the Validation tab: the rig's sets as the API lists them, plus any the
+// technician added by id, the Calibration tab's last set and the sets the rig's stored runs used; each
+// is kept only when it belongs to the selected rig (a set of another rig would be refused, 409).
 
-import { getCoefficientSet } from "../api/client.js";
+import { getCoefficientSet, listCoefficientSets } from "../api/client.js";
 import { byId, el } from "../lib/dom.js";
 import { formatCreated } from "../lib/format.js";
 import { showError } from "../lib/message.js";
@@ -61,7 +60,11 @@ export async function refreshSets(rigId, usedIds = []) {
     .filter((id) => Number.isInteger(id) && id >= 1);
   let sets;
   try {
-    sets = await Promise.all(ids.map(readHeader));
+    for (const set of await listCoefficientSets(rigId)) {
+      cache.set(set.id, { id: set.id, rig_id: set.rig_id, capture_id: set.capture_id, created_at: set.created_at });
+      ids.push(set.id);
+    }
+    sets = await Promise.all([...new Set(ids)].map(readHeader));
   } catch (err) {
     byId("val-set-status").textContent = `could not read the coefficient sets: ${err.message}`;
     return;

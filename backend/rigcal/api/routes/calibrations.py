@@ -5,10 +5,10 @@ from fastapi.responses import PlainTextResponse
 
 from rigcal.api.deps import AppState, get_state
 from rigcal.api.schemas import ErrorRead, JobCreatedRead
-from rigcal.api.schemas_calibration import (CalibrationCreate, ClickToCenterCreate, CoefficientSetRead,
-                                            CompensateCreate, MoveCommandRead, RegistrationRead)
-from rigcal.jobs.compensation import (click_to_center, compensate, read_coefficient_set, read_registrations,
-                                      read_tile_configuration)
+from rigcal.api.schemas_calibration import (CalibrationCreate, ClickToCenterCreate, CoefficientSetListItemRead,
+                                            CoefficientSetRead, CompensateCreate, MoveCommandRead, RegistrationRead)
+from rigcal.jobs.compensation import (click_to_center, compensate, list_coefficient_sets, read_coefficient_set,
+                                      read_registrations, read_tile_configuration)
 from rigcal.jobs.procedures.calibration import start_calibration
 
 router = APIRouter(tags=["calibration"])
@@ -19,6 +19,12 @@ ERRORS = {404: {"model": ErrorRead}, 409: {"model": ErrorRead}, 422: {"model": E
 def create_calibration(body: CalibrationCreate, state: AppState = Depends(get_state)) -> dict:
     """Fit both models on a capture; the job's result holds the stored coefficient_set_id."""
     return {"job_id": start_calibration(runner=state.runner, sessions=state.sessions, capture_id=body.capture_id)}
+
+
+@router.get("/coefficient-sets", response_model=list[CoefficientSetListItemRead])
+def list_sets(rig_id: str | None = None, state: AppState = Depends(get_state)) -> list[dict]:
+    """The newest coefficient sets, headers only; `rig_id` keeps that rig's (and those of no rig)."""
+    return list_coefficient_sets(sessions=state.sessions, rig_id=rig_id)
 
 
 @router.get("/coefficient-sets/{coefficient_set_id}", response_model=CoefficientSetRead, responses=ERRORS)
