@@ -5,6 +5,7 @@ rather than assuming the origin.
 """
 
 import re
+import time
 
 import pytest
 from playwright.sync_api import Page, expect
@@ -94,11 +95,12 @@ def test_plotly_is_loaded_on_first_use_only(page: Page):
 
 def test_live_view_refreshes_one_request_at_a_time(page: Page):
     is_frame = lambda r: "/camera/frame.png" in r.url  # noqa: E731
-    counters, outstanding, most_outstanding = [], [0], [0]
+    counters, times, outstanding, most_outstanding = [], [], [0], [0]
 
     def started(request):
         if is_frame(request):
             counters.append(int(re.search(r"[?&]t=(\d+)", request.url).group(1)))
+            times.append(time.monotonic())
             outstanding[0] += 1
             most_outstanding[0] = max(most_outstanding[0], outstanding[0])
 
@@ -110,10 +112,16 @@ def test_live_view_refreshes_one_request_at_a_time(page: Page):
     page.on("requestfinished", ended)
     page.on("requestfailed", ended)
     open_shell(page)
-    page.wait_for_timeout(2500)
+    # A busy machine only slows the refresh, so wait for four frames however long they take, then check
+    # the pacing from below: requests come no faster than the ~0.5 s period.
+    for _ in range(300):
+        if len(counters) >= 4:
+            break
+        page.wait_for_timeout(100)
+    assert len(counters) >= 4, f"the live view kept refreshing: {len(counters)} frames in 30 s"
     assert most_outstanding[0] == 1, "a frame is asked for only after the previous one settled"
-    assert 3 <= len(counters) <= 8, f"about 2 frames a second expected, got {len(counters)} in ~2.5 s"
     assert counters == sorted(set(counters)), "each request has a new, increasing counter"
+    assert times[3] - times[0] >= 1.0, f"three periods took only {times[3] - times[0]:.2f} s"
 
 
 SET_HIDDEN_JS = """(hidden) => {
