@@ -100,7 +100,7 @@ def list_coefficient_sets(*, sessions, rig_id: str | None = None) -> list[dict]:
 
 def read_registrations(*, sessions, coefficient_set_id: int) -> list[dict]:
     """Return the per-pair registration results behind a coefficient set."""
-    return coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id).registrations
+    return coefficients_repo.get_registrations(sessions=sessions, coefficient_set_id=coefficient_set_id)
 
 
 def read_tile_configuration(*, sessions, coefficient_set_id: int) -> str:

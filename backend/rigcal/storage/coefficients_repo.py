@@ -34,3 +34,13 @@ def list_coefficient_sets(*, sessions: sessionmaker[Session], rig_id: str | None
     with sessions() as session:
         rows = session.execute(query.order_by(CoefficientSetRecord.id.desc()).limit(limit)).all()
     return [row._asdict() for row in rows]
+
+
+def get_registrations(*, sessions: sessionmaker[Session], coefficient_set_id: int) -> list:
+    """Return the per-pair registrations stored with a coefficient set (deferred on the record)."""
+    with sessions() as session:
+        found = session.execute(select(CoefficientSetRecord.registrations)
+                                .where(CoefficientSetRecord.id == coefficient_set_id)).first()
+    if found is None:
+        raise NotFoundError(f"no coefficient set {coefficient_set_id}", field="coefficient_set_id")
+    return found[0]

@@ -157,7 +157,8 @@ class CoefficientSetRecord(Base):
     binning: Mapped[int] = mapped_column(Integer, default=1)
     paper_model: Mapped[dict] = mapped_column(JSON, default=dict)
     full_model: Mapped[dict] = mapped_column(JSON, default=dict)
-    registrations: Mapped[list] = mapped_column(JSON, default=list)
+    # Deferred: every compensated move reads the set, and the per-pair matches are most of its bytes.
+    registrations: Mapped[list] = mapped_column(JSON, default=list, deferred=True)
     software_version: Mapped[str] = mapped_column(String(40))
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utc_now)
 
