@@ -184,9 +184,14 @@ def iso230(*, state, rig, set_id: int, args) -> dict:
     keys = ("A_um", "A_up_um", "A_down_um", "R_um", "R_up_um", "R_down_um", "B_um", "B_mean_um", "E_um", "E_up_um",
             "E_down_um", "M_um")
     print(f"    {'axis':4s} {'model':5s} " + " ".join(f"{k[:-3]:>7s}" for k in keys) + "   |meas−true| max, span")
+    rig.stage.move_abs(x_um=0.0, y_um=0.0)
+    # Paired: every run starts from the same physical stage. Uncompensated runs walk the virtual carriage
+    # away (per-direction scale errors accumulate, ~240 µm over five runs), which would push the next
+    # run's frames off the end of the ruler.
+    start = Paired(rig)
     for axis in ("x", "y"):
         for model in ("none", "full"):
-            rig.stage.move_abs(x_um=0.0, y_um=0.0)
+            start.restore(rig)
             res = wait(state, start_iso230_test(rig=rig, runner=state.runner, sessions=state.sessions,
                                                 coefficient_set_id=set_id, model=model, axis=axis,
                                                 targets=args.iso_targets, runs=args.iso_runs, span_um=None,
