@@ -1,8 +1,11 @@
 """Compensated moves from a stored coefficient set: click-to-centre and true lab displacements."""
 
 import math
+from dataclasses import dataclass
 
-from rigcal.calibration.full_model import full_command_for_click, full_command_for_displacement
+import numpy as np
+
+from rigcal.calibration.full_model import FullModel, full_command_for_click, full_command_for_displacement
 from rigcal.calibration.paper_model import paper_command_for_click, paper_command_for_displacement
 from rigcal.calibration.serialize import full_model_from_dict, paper_model_from_dict
 from rigcal.errors import ConflictError, ValidationError
@@ -20,21 +23,6 @@ def _check_owner(record, *, rig_id: str | None, objective: str | None, binning: 
             raise ConflictError(f"coefficient set {record.id} belongs to {name} {own!r}, not {asked!r}", field=name)
 
 
-def _nominal_um_per_px(*, sessions, record) -> float:
-    meta = captures_repo.get_capture(sessions=sessions, capture_id=record.capture_id).meta
-    nominal = meta.get("nominal_um_per_px")
-    if not nominal:
-        raise ValidationError("model 'none' needs the capture's nominal_um_per_px, which it lacks", field="model")
-    return float(nominal)
-
-
-def _paper(record):
-    if "fields" not in record.paper_model:
-        reason = record.paper_model.get("error", "not fitted")
-        raise ValidationError(f"coefficient set {record.id} has no paper model: {reason}", field="model")
-    return paper_model_from_dict(data=record.paper_model)
-
-
 def _finish(dx: float, dy: float, prev_x: int, prev_y: int, model: str) -> dict:
     if not (math.isfinite(dx) and math.isfinite(dy)):
         raise ValidationError("the model gives no finite command for this input", field="model")
@@ -42,45 +30,85 @@ def _finish(dx: float, dy: float, prev_x: int, prev_y: int, model: str) -> dict:
             "model": model}
 
 
+@dataclass(frozen=True)
+class Compensator:
+    """One coefficient set's models, read once: a validation job issues hundreds of moves from it."""
+
+    set_id: int
+    capture_id: int
+    full: FullModel
+    paper_data: dict
+    nominal_um_per_px: float | None
+
+    def _paper(self):
+        if "fields" not in self.paper_data:
+            reason = self.paper_data.get("error", "not fitted")
+            raise ValidationError(f"coefficient set {self.set_id} has no paper model: {reason}", field="model")
+        return paper_model_from_dict(data=self.paper_data)
+
+    def _nominal(self) -> float:
+        if not self.nominal_um_per_px:
+            raise ValidationError("model 'none' needs the capture's nominal_um_per_px, which it lacks", field="model")
+        return float(self.nominal_um_per_px)
+
+    def compensate(self, *, dx_um: float, dy_um: float, model: str, prev_dir_x: int, prev_dir_y: int) -> dict:
+        """Return the command that moves the stage truly by (dx, dy) µm in the lab frame."""
+        if model == "full":
+            cx, cy, nx, ny = full_command_for_displacement(model=self.full, dx_um=dx_um, dy_um=dy_um,
+                                                           prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
+            return _finish(cx, cy, nx, ny, model)
+        if model == "paper":
+            cx, cy = paper_command_for_displacement(model=self._paper(), dx_um=dx_um, dy_um=dy_um)
+            return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
+        self._nominal()
+        return _finish(dx_um, dy_um, prev_dir_x, prev_dir_y, model)
+
+    def click_to_center(self, *, u_px: float, v_px: float, model: str, prev_dir_x: int, prev_dir_y: int) -> dict:
+        """Return the relative command that brings the sample point seen at (u, v) to the image centre."""
+        full = self.full
+        if not (0 <= u_px <= full.width_px - 1 and 0 <= v_px <= full.height_px - 1):
+            raise ValidationError(f"({u_px}, {v_px}) is outside the {full.width_px}×{full.height_px} px image",
+                                  field="u_px" if not 0 <= u_px <= full.width_px - 1 else "v_px")
+        if model == "full":
+            cx, cy, nx, ny = full_command_for_click(model=full, u_px=u_px, v_px=v_px, prev_dir_x=prev_dir_x,
+                                                    prev_dir_y=prev_dir_y)
+            return _finish(cx, cy, nx, ny, model)
+        if model == "paper":
+            cx, cy = paper_command_for_click(model=self._paper(), u_px=u_px, v_px=v_px, width_px=full.width_px,
+                                             height_px=full.height_px)
+            return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
+        nominal = self._nominal()
+        centre_u, centre_v = (full.width_px - 1) / 2.0, (full.height_px - 1) / 2.0
+        # An uncalibrated rig: the sample must move by the pixel offset times the nominal scale.
+        return _finish((centre_u - u_px) * nominal, (centre_v - v_px) * nominal, prev_dir_x, prev_dir_y, model)
+
+
+def load_compensator(*, sessions, coefficient_set_id: int, rig_id: str | None = None, objective: str | None = None,
+                     binning: int | None = None) -> Compensator:
+    """Read a coefficient set (404) and check that it belongs to the rig, objective and binning asked (409)."""
+    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
+    _check_owner(record, rig_id=rig_id, objective=objective, binning=binning)
+    meta = captures_repo.get_capture(sessions=sessions, capture_id=record.capture_id).meta
+    return Compensator(set_id=record.id, capture_id=record.capture_id, full=full_model_from_dict(data=record.full_model),
+                       paper_data=record.paper_model, nominal_um_per_px=meta.get("nominal_um_per_px"))
+
+
 def compensate(*, sessions, coefficient_set_id: int, dx_um: float, dy_um: float, model: str, prev_dir_x: int,
                prev_dir_y: int, rig_id: str | None = None, objective: str | None = None,
                binning: int | None = None) -> dict:
     """Return the command that moves the stage truly by (dx, dy) µm in the lab frame."""
-    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
-    _check_owner(record, rig_id=rig_id, objective=objective, binning=binning)
-    if model == "full":
-        cx, cy, nx, ny = full_command_for_displacement(model=full_model_from_dict(data=record.full_model), dx_um=dx_um,
-                                                       dy_um=dy_um, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
-        return _finish(cx, cy, nx, ny, model)
-    if model == "paper":
-        cx, cy = paper_command_for_displacement(model=_paper(record), dx_um=dx_um, dy_um=dy_um)
-        return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
-    _nominal_um_per_px(sessions=sessions, record=record)
-    return _finish(dx_um, dy_um, prev_dir_x, prev_dir_y, model)
+    return load_compensator(sessions=sessions, coefficient_set_id=coefficient_set_id, rig_id=rig_id,
+                            objective=objective, binning=binning).compensate(
+        dx_um=dx_um, dy_um=dy_um, model=model, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
 
 
 def click_to_center(*, sessions, coefficient_set_id: int, u_px: float, v_px: float, model: str, prev_dir_x: int,
                     prev_dir_y: int, rig_id: str | None = None, objective: str | None = None,
                     binning: int | None = None) -> dict:
     """Return the relative command that brings the sample point seen at (u, v) to the image centre."""
-    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
-    _check_owner(record, rig_id=rig_id, objective=objective, binning=binning)
-    full = full_model_from_dict(data=record.full_model)
-    if not (0 <= u_px <= full.width_px - 1 and 0 <= v_px <= full.height_px - 1):
-        raise ValidationError(f"({u_px}, {v_px}) is outside the {full.width_px}×{full.height_px} px image",
-                              field="u_px" if not 0 <= u_px <= full.width_px - 1 else "v_px")
-    if model == "full":
-        cx, cy, nx, ny = full_command_for_click(model=full, u_px=u_px, v_px=v_px, prev_dir_x=prev_dir_x,
-                                                prev_dir_y=prev_dir_y)
-        return _finish(cx, cy, nx, ny, model)
-    if model == "paper":
-        cx, cy = paper_command_for_click(model=_paper(record), u_px=u_px, v_px=v_px, width_px=full.width_px,
-                                         height_px=full.height_px)
-        return _finish(cx, cy, prev_dir_x, prev_dir_y, model)
-    nominal = _nominal_um_per_px(sessions=sessions, record=record)
-    centre_u, centre_v = (full.width_px - 1) / 2.0, (full.height_px - 1) / 2.0
-    # An uncalibrated rig: the sample must move by the pixel offset times the nominal scale.
-    return _finish((centre_u - u_px) * nominal, (centre_v - v_px) * nominal, prev_dir_x, prev_dir_y, model)
+    return load_compensator(sessions=sessions, coefficient_set_id=coefficient_set_id, rig_id=rig_id,
+                            objective=objective, binning=binning).click_to_center(
+        u_px=u_px, v_px=v_px, model=model, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
 
 
 def read_coefficient_set(*, sessions, coefficient_set_id: int) -> dict:
@@ -105,8 +133,6 @@ def read_registrations(*, sessions, coefficient_set_id: int) -> list[dict]:
 
 def read_tile_configuration(*, sessions, coefficient_set_id: int) -> str:
     """Return the frames' fitted positions as a Fiji TileConfiguration.registered.txt (px, first at 0)."""
-    import numpy as np
-
     r = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
     capture = captures_repo.get_capture(sessions=sessions, capture_id=r.capture_id)
     full = full_model_from_dict(data=r.full_model)

@@ -10,12 +10,11 @@ import numpy as np
 
 from rigcal.calibration.full_model import FullModel
 from rigcal.calibration.ruler_position import lab_from_px_um
-from rigcal.calibration.serialize import full_model_from_dict
 from rigcal.calibration.template_locate import locate_feature, template_size_px
 from rigcal.errors import DeviceStateError, ValidationError
-from rigcal.jobs.compensation import click_to_center, compensate
+from rigcal.jobs.compensation import load_compensator
 from rigcal.jobs.procedure import JobContext, Procedure
-from rigcal.storage import captures_repo, coefficients_repo, validation_repo
+from rigcal.storage import captures_repo, validation_repo
 
 TAKEUP_UM = 100.0  # approach from below before a batch trial or a loop, so that the last direction is known
 
@@ -32,39 +31,39 @@ class Instruments:
     truth_optics: Any
 
 
-def _public_move(fn, first: str, second: str, **fixed) -> Callable:
+def _public_move(method, first: str, second: str, *, model: str) -> Callable:
     def command(a, b, prev_dir_x, prev_dir_y):
-        out = fn(**{first: a, second: b}, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y, **fixed)
+        out = method(**{first: a, second: b}, model=model, prev_dir_x=prev_dir_x, prev_dir_y=prev_dir_y)
         return out["command_dx_um"], out["command_dy_um"], out["new_dir_x"], out["new_dir_y"]
     return command
 
 
 def click_command(*, sessions, coefficient_set_id: int, model: str, rig_id: str) -> Callable:
     """Return command(u, v, prev_dir_x, prev_dir_y) → move: exactly the public click-to-centre."""
-    return _public_move(click_to_center, "u_px", "v_px", sessions=sessions, coefficient_set_id=coefficient_set_id,
-                        model=model, rig_id=rig_id)
+    comp = load_compensator(sessions=sessions, coefficient_set_id=coefficient_set_id, rig_id=rig_id)
+    return _public_move(comp.click_to_center, "u_px", "v_px", model=model)
 
 
 def compensate_command(*, sessions, coefficient_set_id: int, model: str, rig_id: str) -> Callable:
     """Return compensate(dx, dy, prev_dir_x, prev_dir_y) → move: exactly the public compensate."""
-    return _public_move(compensate, "dx_um", "dy_um", sessions=sessions, coefficient_set_id=coefficient_set_id,
-                        model=model, rig_id=rig_id)
+    comp = load_compensator(sessions=sessions, coefficient_set_id=coefficient_set_id, rig_id=rig_id)
+    return _public_move(comp.compensate, "dx_um", "dy_um", model=model)
 
 
 def load_instruments(*, sessions, coefficient_set_id: int, models: list[str], rig) -> Instruments:
     """Check the set (404), its owner (409) and each model (422) as the public routes would; build the instruments."""
+    comp = load_compensator(sessions=sessions, coefficient_set_id=coefficient_set_id, rig_id=rig.id,
+                            objective=rig.objective, binning=rig.binning)
     for model in models:
-        compensate(sessions=sessions, coefficient_set_id=coefficient_set_id, dx_um=0.0, dy_um=0.0, model=model,
-                   prev_dir_x=0, prev_dir_y=0, rig_id=rig.id, objective=rig.objective, binning=rig.binning)
+        comp.compensate(dx_um=0.0, dy_um=0.0, model=model, prev_dir_x=0, prev_dir_y=0)
     if rig.camera is None:
         raise DeviceStateError(f"rig {rig.id!r} has no camera", field="rig_id")
-    record = coefficients_repo.get_coefficient_set(sessions=sessions, coefficient_set_id=coefficient_set_id)
-    full = full_model_from_dict(data=record.full_model)
+    full = comp.full
     if rig.camera.shape_px != (full.height_px, full.width_px):
         raise ValidationError(f"coefficient set {coefficient_set_id} was fitted on {full.width_px}×{full.height_px} px "
                               f"frames, the camera gives {rig.camera.shape_px[1]}×{rig.camera.shape_px[0]}",
                               field="coefficient_set_id")
-    pitch = captures_repo.get_capture(sessions=sessions, capture_id=record.capture_id).meta.get("ruler_pitch_um")
+    pitch = captures_repo.get_capture(sessions=sessions, capture_id=comp.capture_id).meta.get("ruler_pitch_um")
     um_per_px = math.sqrt(abs(np.linalg.det(np.linalg.inv(full.J))))
     side = template_size_px(pitch_px=float(pitch) / um_per_px if pitch else None, width_px=full.width_px,
                             height_px=full.height_px)
