@@ -15,6 +15,7 @@ from rigcal.calibration.grid import pipeline as grid_pipeline
 from rigcal.calibration.grid.full_fit import FitData
 from rigcal.calibration.grid.full_model import fit_rig_model
 from rigcal.calibration.grid.overlaps import estimate_flat_field, normalise_frame
+from rigcal.calibration.grid.ruler_lines import thin_line_points
 from rigcal.calibration.lines import extract_line_points
 from rigcal.devices.simulated.rig import build_virtual_rig
 
@@ -31,7 +32,7 @@ def line_observations(*, images, nominal: float, pitch: float):
             lp = extract_line_points(image=normalise_frame(image=img, flat=flat), pitch_px=pitch / nominal, step_px=6.0)
         except ValueError:
             continue
-        p, f = grid_pipeline._thin(lp.points_px, lp.family, 400)
+        p, f = thin_line_points(lp.points_px, lp.family, 400)
         frames.append(np.full(len(f), k))
         pts.append(p)
         fams.append(f)

@@ -74,6 +74,7 @@ class FitData:
     ruler_pitch_um: float | None
     nominal_um_per_px: float | None = None  # without a ruler, J is held at this scale (no shear)
     corr_sigma_px: np.ndarray | None = None  # (K,) per-axis σ of u_j − u_i that the image noise predicts
+    ruler_stated_pitch_um: float | None = None  # the pitch the capture states, whether or not lines were found
 
     @property
     def centre_px(self) -> np.ndarray:

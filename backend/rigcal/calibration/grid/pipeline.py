@@ -1,7 +1,6 @@
 """Grid calibration end to end: features once per frame, pair registration, sub-pixel correspondences,
 ruler lines, and the full-model fit. Pure: arrays in, frozen dataclasses out."""
 
-import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -11,7 +10,6 @@ import cv2
 import numpy as np
 
 from rigcal.calibration.errors import CalibrationDataError
-from rigcal.calibration.grid.coarse_map import CoarseMap, fit_camera_map, select_seed_pairs
 from rigcal.calibration.grid.frame_source import FrameSource, NormalisedFrames, sample_frames
 from rigcal.calibration.grid.full_fit import FitData
 from rigcal.calibration.grid.full_model import FullModel, fit_rig_model
@@ -22,15 +20,15 @@ from rigcal.calibration.grid.overlaps import (
     track_correspondences,
     uniform_flat_from_samples,
 )
-from rigcal.calibration.grid.registration import PairShift, reduce_frame, register_guided, register_seed
-from rigcal.calibration.grid.sift import FrameFeatures, detect_features, register_pair
+from rigcal.calibration.grid.registration import PairShift, register_guided
+from rigcal.calibration.grid.ruler_lines import frame_line_points, ruler_families
+from rigcal.calibration.grid.seeding import find_coarse_map, guided_gate_px, pairs_text, seed_factor
+from rigcal.calibration.grid.sift import FrameFeatures, detect_features
+from rigcal.calibration.grid.threads import map_ordered, worker_count
 from rigcal.calibration.grid.track_noise import predict_correspondence_sigma_px
-from rigcal.calibration.jsonable import to_jsonable
-from rigcal.calibration.lines import extract_line_points
 
 MIN_TRACKS = 5           # sub-pixel tracks a pair needs to count as registered (a ruler strip has few corners)
 MIN_OVERLAP = 0.03       # planned pairs: predicted overlap at least this share of the frame
-SEED_SIDE_PX = 600       # seeds are registered on frames reduced to about this larger side
 SAMPLE_STEP_PX = 4       # the flat field and the gain are estimated from every 4th pixel of every frame
 NORM_CACHE_BYTES = 64 << 20  # normalised frames kept for reuse (pairs share frames); docs/limits.md
 
@@ -73,101 +71,6 @@ def detect_frame_features(*, image: np.ndarray, max_features: int, downscale: in
     return FrameFeatures(kp, f.descriptors, f.sizes_px * downscale, image.shape[1], image.shape[0])
 
 
-def _thin(points: np.ndarray, family: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
-    # Thousands of points per frame add little beyond a few hundred and dominate the fit's cost.
-    stride = max(1, int(np.ceil(len(points) / max_points)))
-    return points[::stride], family[::stride]
-
-
-def _worker_count() -> int:
-    # OpenCV's SIFT, corner and flow calls release the GIL, so frames and pairs run well on threads. The CPUs
-    # this process may run on (a container's or taskset's share), not the machine's: each thread holds frames.
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return max(1, min(4, usable or 1))
-
-
-def _map_ordered(pool: ThreadPoolExecutor, fn, items: list, report: Callable[[int], None],
-                 check_cancel: Callable[[], None]) -> list:
-    """Map fn over items on the pool, keeping their order; check for a cancel and report each completion."""
-    futures = [pool.submit(fn, item) for item in items]
-    out = []
-    try:
-        for n, fut in enumerate(futures):
-            out.append(fut.result())
-            check_cancel()
-            report(n)
-    except BaseException:
-        for fut in futures:  # a cancel (raised by check_cancel or report) must not wait for the remaining frames
-            fut.cancel()
-        raise
-    return out
-
-
-def _label(names, k: int) -> str:
-    return f"frame {k}" if names is None else f"frame {k} ({names[k]})"
-
-
-def _pairs_text(items: list[tuple[int, int, str]], names, limit: int = 12) -> str:
-    text = "; ".join(f"{_label(names, i)} – {_label(names, j)}: {why}" for i, j, why in items[:limit])
-    return text + (f"; and {len(items) - limit} more" if len(items) > limit else "")
-
-
-
-def _seed_factor(width: int, height: int) -> int:
-    return max(1, round(max(width, height) / SEED_SIDE_PX))
-
-
-def _coarse_map(pool, norm, positions_um, nominal, features, names, check) -> tuple[CoarseMap, list[dict]]:
-    """Register the seed pairs without a direction prior and find J0 (coarse_map.py); SIFT is the fallback."""
-    height, width = norm.shape
-    seeds = select_seed_pairs(positions_um=positions_um, nominal_um_per_px=nominal, width_px=width, height_px=height)
-    if not seeds:
-        raise CalibrationDataError("no two frames are close enough to overlap at the nominal scale "
-                                   f"({nominal} µm/px): check nominal_um_per_px and the positions")
-    f = _seed_factor(width, height)
-    frames = sorted({k for pair in seeds for k in pair})
-    small = dict(zip(frames, _map_ordered(pool, lambda k: reduce_frame(image=norm[k], factor=f), frames,
-                                          lambda _n: None, check)))
-
-    def one(pair):
-        i, j = pair
-        expected = float(np.linalg.norm(positions_um[j] - positions_um[i]) / nominal)
-        return register_seed(small_a=small[i], small_b=small[j], factor=f, expected_norm_px=expected)
-
-    regs = _map_ordered(pool, one, seeds, lambda _n: None, check)
-    shifts = {p: np.array([r.dx_px, r.dy_px]) for p, r in zip(seeds, regs) if r.ok}
-    report = [{"i": i, "j": j, "method": "phase correlation", "ok": r.ok, "reason": r.reason,
-               "dx_px": to_jsonable(r.dx_px), "dy_px": to_jsonable(r.dy_px), "ncc": to_jsonable(r.ncc)}
-              for (i, j), r in zip(seeds, regs)]
-    try:
-        return fit_camera_map(shifts=shifts, positions_um=positions_um, nominal_um_per_px=nominal), report
-    except ValueError as first:
-        pc_error = f"{first}; {len(shifts)} of {len(seeds)} seed pairs registered"  # `first` dies with the block
-        if not features:
-            failed = [(i, j, r.reason) for (i, j), r in zip(seeds, regs) if not r.ok]
-            pairs = f" ({_pairs_text(failed, names)})" if failed else ""
-            raise CalibrationDataError(f"the coarse camera map cannot be found: {first}; {len(shifts)} of "
-                                       f"{len(seeds)} seed pairs registered{pairs}") from None
-    # A periodic sample (the ruler) can defeat whole-frame correlation; its non-periodic marks carry SIFT.
-    sift = _map_ordered(pool, lambda p: register_pair(features_a=features[p[0]], features_b=features[p[1]]), seeds,
-                        lambda _n: None, check)
-    for (i, j), r in zip(seeds, sift):
-        report.append({"i": i, "j": j, "method": "SIFT", "ok": r.ok, "reason": r.reason, "dx_px": to_jsonable(r.dx_px),
-                       "dy_px": to_jsonable(r.dy_px), "ncc": None})
-    shifts = {p: np.array([r.dx_px, r.dy_px]) for p, r in zip(seeds, sift) if r.ok}
-    try:
-        return fit_camera_map(shifts=shifts, positions_um=positions_um, nominal_um_per_px=nominal), report
-    except ValueError as exc:
-        raise CalibrationDataError(f"the coarse camera map cannot be found by phase correlation ({pc_error}) or by "
-                                   f"SIFT ({exc}; {len(shifts)} of {len(seeds)} seed pairs registered)") from None
-
-
-def _guided_gate_px(coarse: CoarseMap, factor: int, width: int, height: int) -> float:
-    # The prior's error: the seeds' scatter about J0 (stage errors, backlash) plus the reduced frames' pixel.
-    gate = max(3.0 * coarse.residual_rms_px, 1.5 * coarse.residual_max_px) + 2.0 * factor + 4.0
-    return float(np.clip(gate, 8.0, 0.25 * min(width, height)))
-
-
 def _register_and_track(norm, i: int, j: int, prior: np.ndarray, gate_px: float) -> PairResult | PairShift:
     image_a, image_b = norm[i], norm[j]
     reg, shift = register_guided(image_a=image_a, image_b=image_b, prior_px=prior, gate_px=gate_px)
@@ -186,26 +89,7 @@ def _check_registered(pairs: list[PairResult], rejected: list[tuple[int, int, st
         return
     what = "no pair registered" if not pairs else f"the {len(pairs)} registered pair(s) move along one direction only"
     raise CalibrationDataError(f"{what}, so the camera map cannot be determined; rejected: "
-                               f"{_pairs_text(rejected, names) if rejected else 'none'}")
-
-
-def _frame_lines(img: np.ndarray, pitch_px: float, max_line_points: int):
-    try:
-        lp = extract_line_points(image=img, pitch_px=pitch_px, step_px=6.0)
-    except ValueError:
-        return None  # no ruler lines in this frame
-    return _thin(lp.points_px, lp.family, max_line_points)
-
-
-def _ruler_families(image_family: np.ndarray, J0: np.ndarray) -> np.ndarray:
-    """Return the ruler family (0: constant ruler x, 1: constant ruler y) of lines found per image family.
-
-    Image family 0 runs along v, 1 along u (lines.py); the ruler lies within a few degrees of the stage axes
-    (fit_setup.py), so through a camera turned by about 90° an image-vertical line is one of constant ruler y.
-    """
-    K = np.linalg.inv(J0)  # px → lab µm: the lab direction of an image direction
-    along_lab_x = [abs(K[0, c]) > abs(K[1, c]) for c in (1, 0)]  # image family 0 runs along v, family 1 along u
-    return np.where(np.asarray(image_family) == 0, int(along_lab_x[0]), int(along_lab_x[1]))
+                               f"{pairs_text(rejected, names) if rejected else 'none'}")
 
 
 def _relative_commands(positions_um: np.ndarray) -> np.ndarray:
@@ -272,18 +156,18 @@ def calibrate_grid(*, images: FrameSource, positions_um: np.ndarray, nominal_um_
     del samples
     norm = NormalisedFrames(frames=images, flat=flat, gain=gain, cache_bytes=NORM_CACHE_BYTES)
     n = len(norm)
-    with ThreadPoolExecutor(max_workers=_worker_count()) as pool:
+    with ThreadPoolExecutor(max_workers=worker_count()) as pool:
         features = []
         if ruler_pitch_um:  # the paper model needs SIFT features, and they are the seeds' fallback on a ruler
-            features = _map_ordered(pool, lambda k: detect_frame_features(image=norm[k], max_features=max_features),
+            features = map_ordered(pool, lambda k: detect_frame_features(image=norm[k], max_features=max_features),
                                     list(range(n)), lambda k: report(0.3 * (k + 1) / n, f"features of frame {k + 1}/{n}"),
                                     check)
         t["features"] = time.perf_counter()
-        coarse, seed_report = _coarse_map(pool, norm, positions_um, nominal_um_per_px, features, frame_names, check)
-        gate = _guided_gate_px(coarse, _seed_factor(width, height), width, height)
+        coarse, seed_report = find_coarse_map(pool, norm, positions_um, nominal_um_per_px, features, frame_names, check)
+        gate = guided_gate_px(coarse, seed_factor(width, height), width, height)
         planned = plan_pairs(positions_um=positions_um, J0=coarse.J0_px_per_um, width_px=width, height_px=height,
                              min_overlap=MIN_OVERLAP)
-        results = _map_ordered(pool, lambda p: _register_and_track(norm, p[0], p[1], p[2], gate), planned,
+        results = map_ordered(pool, lambda p: _register_and_track(norm, p[0], p[1], p[2], gate), planned,
                                lambda n: report(0.3 + 0.4 * (n + 1) / len(planned),
                                                 f"registered pair {n + 1}/{len(planned)}"), check)
         pairs = [r for r in results if isinstance(r, PairResult)]
@@ -292,7 +176,7 @@ def calibrate_grid(*, images: FrameSource, positions_um: np.ndarray, nominal_um_
         t["registration"] = time.perf_counter()
         line_frame, line_pts, line_fam = [], [], []
         if ruler_pitch_um:
-            found = _map_ordered(pool, lambda k: _frame_lines(norm[k], ruler_pitch_um / nominal_um_per_px,
+            found = map_ordered(pool, lambda k: frame_line_points(norm[k], ruler_pitch_um / nominal_um_per_px,
                                                               max_line_points), list(range(n)),
                                  lambda k: report(0.7 + 0.1 * (k + 1) / n, f"ruler lines of frame {k + 1}/{n}"), check)
             for k, got in enumerate(found):
@@ -301,7 +185,7 @@ def calibrate_grid(*, images: FrameSource, positions_um: np.ndarray, nominal_um_
                 pts, fam = got
                 line_frame.append(np.full(len(fam), k))
                 line_pts.append(pts)
-                line_fam.append(_ruler_families(fam, coarse.J0_px_per_um))
+                line_fam.append(ruler_families(fam, coarse.J0_px_per_um))
             report(0.8, "ruler lines extracted")
     t["lines"] = time.perf_counter()
     data = _fit_data(width, height, positions_um, start_dir, pairs, line_frame, line_pts, line_fam, ruler_pitch_um)
@@ -337,4 +221,5 @@ def _fit_data(width, height, positions_um, start_dir, pairs, line_frame, line_pt
         corr_j=cat([np.full(len(p.tracks_i_px), p.j) for p in pairs], (0,)).astype(int),
         pts_i_px=cat([p.tracks_i_px for p in pairs], (0, 2)), pts_j_px=cat([p.tracks_j_px for p in pairs], (0, 2)),
         line_frame=cat(line_frame, (0,)).astype(int), line_pts_px=cat(line_pts, (0, 2)),
-        line_family=cat(line_fam, (0,)).astype(int), ruler_pitch_um=pitch if line_frame else None)
+        line_family=cat(line_fam, (0,)).astype(int), ruler_pitch_um=pitch if line_frame else None,
+        ruler_stated_pitch_um=pitch)
