@@ -272,6 +272,9 @@ def fitted_figures(*, full, stored: dict, truth, cap, capfit) -> dict:
             "squareness_err_deg": v["squareness_deg"] - math.degrees(capfit.errors.squareness_rad),
             "frame_position_rms_um": float(np.sqrt(np.mean((fitted_pos - true_pos) ** 2))),
             "pairs": [reg.get("registered"), reg.get("planned")], "rms_corr_px": full.stats.get("rms_corr_px"),
+            "predicted_corr_px": full.stats.get("predicted_corr_px"),
+            "scale_lens_correlation": full.stats.get("scale_lens_correlation"),
+            "scale_reference": full.stats.get("scale_reference"),
             "lens": (stored.get("lens_selection") or {}).get("chosen", "radial"), "zeroed": list(full.zeroed),
             "warnings": [{"code": w["code"], "level": w["level"], "message": w["message"]}
                          for w in stored.get("warnings", [])]}

@@ -18,7 +18,7 @@ import numpy as np
 
 from rigcal.calibration.errors import CalibrationDataError, CalibrationInputError
 
-_MAX_TILT_DEG = 12.0
+MAX_TILT_DEG = 12.0
 _COARSE_PROFILES = 48
 _CENTROID_ITER = 5
 _BACKGROUND_ITER = 2
@@ -79,8 +79,8 @@ def _coarse_candidates(img: np.ndarray, pitch_px: float) -> tuple[np.ndarray, np
 def _hough_lines(u: np.ndarray, v: np.ndarray, h: int, pitch_px: float) -> tuple[float, np.ndarray]:
     """Return the family's tilt du/dv and the offsets (u at the middle row) of its lines."""
     vc = (h - 1) / 2.0
-    n_t = int(np.ceil(2 * np.tan(np.radians(_MAX_TILT_DEG)) * h)) + 1
-    slopes = np.linspace(-np.tan(np.radians(_MAX_TILT_DEG)), np.tan(np.radians(_MAX_TILT_DEG)), n_t)
+    n_t = int(np.ceil(2 * np.tan(np.radians(MAX_TILT_DEG)) * h)) + 1
+    slopes = np.linspace(-np.tan(np.radians(MAX_TILT_DEG)), np.tan(np.radians(MAX_TILT_DEG)), n_t)
     q = u[None, :] - slopes[:, None] * (v - vc)[None, :]
     lo = float(q.min()) - 2
     bins = np.floor(q - lo).astype(np.int64)

@@ -92,9 +92,12 @@ def test_tangential_distortion_is_recovered_about_the_centre():
     truth = _typical(distortion=BrownConrady(p1=p1, p2=p2))
     model, truth = _fit(truth)
     # A radial model with its centre moved ~190 px explains the same field to first order; the tangential one,
-    # about the centre, is preferred when both score alike, and the moved centre is reported.
+    # about the centre, is preferred when both score alike. The moved centre is a note on that choice (info),
+    # not a warning: the model chosen has no principal point off the centre.
     assert model.lens_selection["chosen"] == "radial_tangential"
-    assert "principal_point_far" in _codes(model)
+    far = next(w for w in model.warnings if w["code"] == "principal_point_far")
+    assert far["level"] == "info" and far["figures"]["distance_from_centre_px"] > 100
+    assert not [w for w in model.warnings if w["level"] == "warning"]
     assert field_error_px(model, truth) < 0.02
     # the correction form's p are the negatives of the forward field's, to first order
     assert model.distortion.value("p1") == pytest.approx(-p1, abs=3e-5)
@@ -105,8 +108,10 @@ def test_tangential_distortion_is_recovered_about_the_centre():
 def test_a_principal_point_far_off_is_found_and_reported():
     truth = _typical(k1=-0.008, pp_offset_px=(150.0, -100.0))
     model, truth = _fit(truth)
+    # The radial candidate finds the centre; radial_tangential about the image centre explains the same field to
+    # first order and is chosen, so the far centre is a note on that choice, not a warning about the set.
     warning = next(w for w in model.warnings if w["code"] == "principal_point_far")
-    assert warning["level"] == "warning"
+    assert model.lens_selection["chosen"] != "radial" and warning["level"] == "info"
     assert warning["figures"]["pp_u_px"] == pytest.approx(749.5, abs=1.0)
     assert warning["figures"]["pp_v_px"] == pytest.approx(349.5, abs=1.0)
     assert field_error_px(model, truth) < 0.02

@@ -2,7 +2,8 @@
 
 Frames rendered by the virtual rig (the `typical` preset turned by 90°, the ruler as the sample); the fit must
 pair each image family with the ruler family it is, or every line point sits a random part of a pitch away and
-the scale, squareness and rotation follow the wrong lines.
+the scale, squareness and rotation follow the wrong lines. Turned by 30°, beyond the line search, the ruler is
+not used, and the set says so.
 """
 
 from dataclasses import replace
@@ -17,10 +18,9 @@ from rigcal.sequences.capture import run_plan_step
 from rigcal.sequences.plans import make_paper_plan
 
 
-@pytest.fixture(scope="module")
-def turned():
+def _calibrate_turned(turn_deg: float):
     base = get_preset("typical")
-    truth = replace(base, optics=replace(base.optics, theta_deg=base.optics.theta_deg + 90.0), sample="ruler")
+    truth = replace(base, optics=replace(base.optics, theta_deg=base.optics.theta_deg + turn_deg), sample="ruler")
     rig = build_virtual_rig(truth=truth, seed=11)
     o = truth.optics
     plan = make_paper_plan(x0_um=0, y0_um=0, step_x_um=o.width_px * o.um_per_px / 2,
@@ -32,10 +32,27 @@ def turned():
     return cal.full, truth
 
 
+@pytest.fixture(scope="module")
+def turned():
+    return _calibrate_turned(90.0)
+
+
 def test_the_ruler_lines_are_fitted_on_their_own_families(turned):
     full, _ = turned
     assert full.stats["scale_reference"] == "ruler" and full.stats["line_points"] > 1000
     assert full.stats["rms_line_um"] < 0.05  # µm; a line on the wrong family sits ~pitch/√12 = 14 µm off
+    assert "ruler_not_used" not in {w["code"] for w in full.warnings}
+
+
+def test_a_ruler_turned_beyond_the_line_search_is_not_used_and_says_so():
+    # Lines are searched within ±12° of the image axes; at 30° none is found, and the scale comes from the
+    # nominal µm/px (1 % off here) instead of the ruler: once silent.
+    full, truth = _calibrate_turned(30.0)
+    assert full.stats["line_points"] == 0 and full.stats["scale_reference"].startswith("nominal")
+    warning = next(w for w in full.warnings if w["code"] == "ruler_not_used")
+    assert warning["level"] == "warning" and warning["figures"]["ruler_pitch_um"] > 0
+    turn = truth.optics.theta_deg % 90.0  # 24.4°: the preset's −5.6° plus 30°
+    assert warning["figures"]["off_axis_deg"] == pytest.approx(min(turn, 90.0 - turn), abs=0.05)
 
 
 def test_the_ruler_sets_the_scale_and_the_stage_its_errors(turned):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from rigcal.calibration.grid.fit_residuals import FitData, lens_from_vector, positions_from_vector, stage_from_vector
-from rigcal.calibration.grid.fit_warnings import build_warnings
+from rigcal.calibration.grid.fit_warnings import build_warnings, predicted_corr_px, scale_lens_correlation
 from rigcal.calibration.grid.full_fit import FitResult
 
 
@@ -98,13 +98,17 @@ def summarise_fit(*, data: FitData, final: FitResult, first: FitResult, fixed: d
              else "nominal_um_per_px (no ruler in view: stage errors are relative to the nominal scale)",
              "lens_model": layout.kind, "rms_corr_px": final.rms["corr_px"], "rms_line_um": final.rms["line_um"],
              "rms_stage_um": final.rms["stage_um"],
-             "frame_positions_um": positions_from_vector(x, layout, n).tolist()}
+             "frame_positions_um": positions_from_vector(x, layout, n).tolist(),
+             "predicted_corr_px": predicted_corr_px(data=data, final=final),
+             "scale_lens_correlation": scale_lens_correlation(fit=first) if data.scale_from_nominal else None}
     # Held at zero because the data cannot tell them from zero or never saw them; the start play, held because
     # it no longer matters, is not a rig parameter and not listed.
     zeroed = sorted(k for k in set(unmeasured) | {k for k in held if values.get(k) == 0.0}
                     if not k.startswith("start_play"))
+    estimates = {k: (float(first.x[idx[k]]), float(std[idx[k]])) for k in held if k in idx}
     warnings = build_warnings(data=data, final=final, pp=pp, selection=selection, unmeasured=unmeasured,
-                              held=held, values=values, uncertainties=uncert, stated_start_dir=stated_start_dir)
+                              held=held, held_estimates=estimates, values=values, uncertainties=uncert,
+                              stated_start_dir=stated_start_dir, scale_lens_r=stats["scale_lens_correlation"])
     return {"j_px_per_um": tuple(float(v) for v in x[:4]), "distortion": lens_from_vector(x, layout, data),
             "stage": stage, "repeat_sigma_um": values["repeat_sigma_um"], "width_px": data.width_px,
             "height_px": data.height_px, "ruler_in_view": data.has_ruler, "values": values, "uncertainties": uncert,

@@ -217,15 +217,24 @@ def _axis_needs(travel: float, prev: int, axis: str) -> list[str]:
 
 def compensation_warnings(*, model: FullModel, travel_x: float, travel_y: float, prev_dir_x: int,
                           prev_dir_y: int) -> list[dict]:
-    """Return warnings for a compensated move that relies on parameters the capture did not determine."""
+    """Return warnings for a compensated move that relies on parameters the capture did not determine, or on
+    a backlash held at zero whose estimate exceeded the repeatability (the set's `backlash_not_resolved`)."""
     needed = _axis_needs(travel_x, prev_dir_x, "x") + _axis_needs(travel_y, prev_dir_y, "y")
+    out = []
     missing = [n for n in needed if n in model.not_determined]
-    if not missing:
-        return []
-    reasons = "; ".join(f"{n}: {model.not_determined[n]}" for n in missing)
-    return [{"code": "parameter_not_determined", "level": "warning", "parameters": missing,
-             "message": f"this move depends on {', '.join(missing)}, which the calibration capture did not "
-                        f"determine ({reasons}); it is compensated as if they were zero"}]
+    if missing:
+        reasons = "; ".join(f"{n}: {model.not_determined[n]}" for n in missing)
+        out.append({"code": "parameter_not_determined", "level": "warning", "parameters": missing,
+                    "message": f"this move depends on {', '.join(missing)}, which the calibration capture did not "
+                               f"determine ({reasons}); it is compensated as if they were zero"})
+    for w in model.warnings:
+        name = f"backlash_{w.get('figures', {}).get('axis')}_um"
+        if w["code"] == "backlash_not_resolved" and name in needed:
+            out.append({"code": "backlash_not_resolved", "level": "warning", "parameters": [name],
+                        "message": f"this move reverses {w['figures']['axis']}, whose backlash is held at zero "
+                                   f"(estimated {w['figures']['estimate_um']:.2g} ± {w['figures']['u_um']:.2g} µm): "
+                                   f"it may miss by about that much"})
+    return out
 
 
 def full_command_for_displacement(*, model: FullModel, dx_um: float, dy_um: float, prev_dir_x: int = 0,
