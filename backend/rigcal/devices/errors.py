@@ -9,10 +9,13 @@ class DeviceError(RigCalError):
     """A device failed or misbehaved; the rig is marked faulted."""
 
     def __init__(self, message: str, *, device: str | None = None, rig_id: str | None = None,
-                 may_have_moved: bool | None = None, **where) -> None:
+                 may_have_moved: bool | None = None, rejected: bool = False, **where) -> None:
         super().__init__(message, **where)
         self.device = device
         self.rig_id = rig_id
+        # The controller answered with its own error reply (`:N-<n>`, `E,<n>`, `RJ`): the command was
+        # refused, so a refused move never started; a refused query may be asked again.
+        self.rejected = rejected
         # For a failed move: whether the command could have reached the controller (so the stage may
         # stand anywhere between where it was and the target). None when no move was involved.
         self.may_have_moved = may_have_moved

@@ -9,48 +9,10 @@ import numpy as np
 
 from rigcal.devices.errors import DeviceError, DeviceStateError, LimitError, MoveInterrupted
 from rigcal.devices.stage_state import MoveOutcome, Position, StageRecord, StageSnapshot, reached_target
+from rigcal.devices.travel_limits import AxisLimits, StageLimits
 
 __all__ = ["AxisLimits", "Camera", "Device", "DisplacementSensor", "Frame", "MoveOutcome", "Position", "Stage",
            "StageLimits", "StageSnapshot"]
-
-
-@dataclass(frozen=True)
-class AxisLimits:
-    """Soft travel limits of one axis, in µm of the stage frame."""
-
-    min_um: float
-    max_um: float
-
-    def contains(self, value_um: float) -> bool:
-        """Return whether a position lies inside the limits (inclusive)."""
-        return self.min_um <= value_um <= self.max_um
-
-
-@dataclass(frozen=True)
-class StageLimits:
-    """Soft travel limits of a stage; z is None on an XY stage."""
-
-    x: AxisLimits
-    y: AxisLimits
-    z: AxisLimits | None = None
-
-    def check(self, *, x_um: float, y_um: float, z_um: float | None = None, what: str = "target") -> None:
-        """Raise LimitError naming the first axis of a position outside the limits."""
-        for name, value, lim in (("x_um", x_um, self.x), ("y_um", y_um, self.y), ("z_um", z_um, self.z)):
-            if value is None or lim is None:
-                continue
-            if not np.isfinite(value):
-                raise LimitError(f"{what} {name}={value} is not a finite number", field=name)
-            if not lim.contains(value):
-                raise LimitError(
-                    f"{what} {name}={value:.3f} is outside the soft travel limits "
-                    f"[{lim.min_um:.1f}, {lim.max_um:.1f}] µm", field=name)
-
-    def to_dict(self) -> dict:
-        """Return the limits as plain data."""
-        out: dict[str, dict | None] = {"x": vars(self.x), "y": vars(self.y)}
-        out["z"] = vars(self.z) if self.z is not None else None
-        return out
 
 
 class Device(ABC):
@@ -124,9 +86,10 @@ class Stage(Device):
 
     def position(self) -> Position:
         """Return the reported position in µm (read from the device, and recorded)."""
+        previous = self.snapshot().position
         here = self._call(self._do_position)
         self.record.note(position=here)
-        self._on_position(here)
+        self._on_position(here, previous=previous)
         return here
 
     def known_position(self) -> Position:
@@ -208,6 +171,7 @@ class Stage(Device):
         self._check_may_move()
         halts, sent = self._halts, self._commands_sent()
         self.record.note(moving=True, target=target)
+        self._on_move_start(target)
         try:
             self._call(hook, *args)
         except DeviceError as exc:
@@ -234,11 +198,14 @@ class Stage(Device):
         return outcome
 
     def _commands_sent(self) -> int:
-        """Return how many commands have gone to the controller so far (drivers with a line count them)."""
+        """Return how many motion commands may have reached the controller so far (drivers count them)."""
         return 0
 
-    def _on_position(self, here: Position) -> None:
-        """Look at a fresh reading (drivers detect a lost origin here); nothing by default."""
+    def _on_move_start(self, target: Position) -> None:
+        """Note that a move toward `target` is about to be sent (drivers watch its busy flag); nothing by default."""
+
+    def _on_position(self, here: Position, *, previous: Position | None) -> None:
+        """Look at a fresh reading next to the one before (drivers detect a lost origin here); nothing by default."""
 
     @abstractmethod
     def _do_position(self) -> Position: ...

@@ -11,6 +11,8 @@ from typing import Any
 
 import serial
 
+from rigcal.devices.errors import DeviceError
+
 # Each blocking read waits at most this long, so a deadline is never overrun by more than one slice.
 READ_SLICE_S = 0.02
 
@@ -31,6 +33,8 @@ class SerialTransport:
         self._port: Any = None
         self._buffer = bytearray()
         self.lock = threading.RLock()
+        # Commands whose bytes went to the port (a move counted here may have reached the controller).
+        self.commands_written = 0
 
     @property
     def is_open(self) -> bool:
@@ -65,7 +69,9 @@ class SerialTransport:
     def write_command(self, command: str) -> None:
         """Send one command with the command terminator."""
         with self.lock:
-            self._require_open().write(command.encode(self._encoding) + self.command_terminator)
+            port = self._require_open()
+            self.commands_written += 1
+            port.write(command.encode(self._encoding) + self.command_terminator)
 
     def read_reply(self, *, command: str, timeout_s: float | None = None,
                    skip: Callable[[str], bool] | None = None) -> str:
@@ -95,8 +101,11 @@ class SerialTransport:
               timeout_s: float | None = None, skip: Callable[[str], bool] | None = None) -> Any:
         """Send a command and return `parse(reply)`; only idempotent queries are retried, and boundedly.
 
-        A retry follows a timeout or a reply that `parse` rejects with ValueError (garbled); stale input
-        is dropped first so that a late reply is not taken for the next one. A move is never retried.
+        A retry follows a timeout, a reply that `parse` rejects with ValueError (garbled), or the
+        controller's own error answer to the query (a DeviceError with `rejected`, e.g. ASI's `:N-1` to
+        `W X Y`: a command garbled on its way in reads as unknown to the controller); stale input is
+        dropped first so that a late reply is not taken for the next one. Only a persistent failure
+        raises. A move is never retried.
         """
         attempts = 1 + (self.query_retries if idempotent else 0)
         with self.lock:
@@ -104,8 +113,8 @@ class SerialTransport:
                 try:
                     self.write_command(command)
                     return parse(self.read_reply(command=command, timeout_s=timeout_s, skip=skip))
-                except (TimeoutError, ValueError):
-                    if attempt + 1 == attempts:
+                except (TimeoutError, ValueError, DeviceError) as exc:
+                    if attempt + 1 == attempts or (isinstance(exc, DeviceError) and not exc.rejected):
                         raise
                     self.discard_input()
 

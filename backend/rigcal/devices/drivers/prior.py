@@ -8,7 +8,7 @@ with the controller's own resolution (`RES,s`), read at connect. Sources: docs/d
 
 from fractions import Fraction
 
-from rigcal.devices.drivers.base import AxisScale, SerialStage, make_transport, parse_axis_sign
+from rigcal.devices.drivers.base import BUSY_RISE_WINDOW_S, AxisScale, SerialStage, make_transport, parse_axis_sign
 from rigcal.devices.errors import DeviceError
 from rigcal.devices.interfaces import Position, StageLimits
 from rigcal.devices.transport import SerialTransport
@@ -22,7 +22,8 @@ class PriorStage(SerialStage):
 
     def __init__(self, *, name: str, limits: StageLimits, transport: SerialTransport,
                  signs: dict[str, int] | None = None, um_per_step_z: str | None = None,
-                 max_speed_um_s: float = 2000.0, clock=None, poll_s: float = 0.01) -> None:
+                 max_speed_um_s: float = 2000.0, clock=None, poll_s: float = 0.01,
+                 busy_rise_window_s: float = BUSY_RISE_WINDOW_S) -> None:
         signs = signs or {"x": 1, "y": 1}
         if limits.z is not None:
             if um_per_step_z is None:
@@ -33,7 +34,8 @@ class PriorStage(SerialStage):
         if "z" in axes:
             assert um_per_step_z is not None  # z is an axis where the limits have z, checked above
             axes["z"] = AxisScale(um_per_unit=Fraction(um_per_step_z), sign=axes["z"].sign)
-        super().__init__(name=name, limits=limits, transport=transport, axes=axes, clock=clock, poll_s=poll_s)
+        super().__init__(name=name, limits=limits, transport=transport, axes=axes, clock=clock, poll_s=poll_s,
+                         busy_rise_window_s=busy_rise_window_s)
         self.max_speed_um_s = max_speed_um_s
         self.pending_r = 0
 
@@ -46,7 +48,8 @@ class PriorStage(SerialStage):
 
     def _check(self, reply: str, *, command: str) -> str:
         if reply.startswith("E,"):
-            raise DeviceError(f"stage {self.name!r}: Prior replied {reply} to {command!r}", device=self.name)
+            raise DeviceError(f"stage {self.name!r}: Prior replied {reply} to {command!r}", device=self.name,
+                              rejected=True)
         return reply
 
     def _query(self, command: str, parse=str, *, idempotent: bool = True):
@@ -76,6 +79,9 @@ class PriorStage(SerialStage):
 
     def _send_move(self, command: str) -> None:
         """Send a move once; a `$` right behind it proves the controller took it (moves say nothing now)."""
+        self._send_motion(self._write_move, command)
+
+    def _write_move(self, command: str) -> None:
         with self.transport.lock:
             self.transport.write_command(command)
             self.pending_r += 1
@@ -86,7 +92,8 @@ class PriorStage(SerialStage):
                 self.pending_r -= 1
                 self.transport.read_reply(command="$", skip=self._skip_r)
                 self._check(reply, command=command)
-            int(reply)  # the `$` bitmask; anything else is a garbled line
+            if int(reply):  # the `$` bitmask; anything else is a garbled line
+                self._note_busy()
 
     def _do_move_abs(self, x_um: float, y_um: float, z_um: float | None) -> None:
         targets = self._native_targets(x_um=x_um, y_um=y_um, z_um=None)
@@ -106,11 +113,12 @@ class PriorStage(SerialStage):
         if steps:
             self._send_move(f"U,{steps}" if steps > 0 else f"D,{-steps}")
 
-    def _do_is_moving(self) -> bool:
-        if self._query("$", lambda r: int(r.strip())):
-            return True
+    def _read_busy(self) -> bool:
+        return bool(self._query("$", lambda r: int(r.strip())))
+
+    def _finish_still(self) -> bool:
         if self.pending_r:
-            # The axes are still, so the R of the move is due: wait for it, boundedly.
+            # The axes are still and the move is over, so its R is due: wait for it, boundedly.
             self._take_r()
         return self.pending_r > 0
 
@@ -154,4 +162,5 @@ def build_prior_stage(*, config: dict, name: str, limits: StageLimits, clock=Non
                                reply_terminator=REPLY_TERMINATOR, default_baud=DEFAULT_BAUD)
     return PriorStage(name=name, limits=limits, transport=transport, signs=signs,
                       um_per_step_z=None if z_step is None else str(z_step),
-                      max_speed_um_s=float(config.get("max_speed_um_s", 2000.0)), clock=clock)
+                      max_speed_um_s=float(config.get("max_speed_um_s", 2000.0)), clock=clock,
+                      busy_rise_window_s=float(config.get("busy_rise_window_s", BUSY_RISE_WINDOW_S)))

@@ -24,12 +24,13 @@ class ByteEmulator(Protocol):
         """Return the bytes the device has sent since the last call."""
 
 
-FAULT_KINDS = ("no_reply", "garbled", "error", "disconnect_mid_move")
+FAULT_KINDS = ("no_reply", "garbled", "error", "position_error", "disconnect_mid_move")
 
 
 @dataclass(frozen=True)
 class Fault:
-    """A fault armed for the next `count` commands (for `disconnect_mid_move`: the next move)."""
+    """A fault armed for the next `count` commands (`disconnect_mid_move`: the next move; `position_error`:
+    the next `count` position queries, answered with the protocol's "unknown command" unless `code` says)."""
 
     kind: str
     count: int = 1
@@ -41,6 +42,8 @@ class LineEmulator:
 
     # Bytes that end a host command; subclasses narrow this to what their controller accepts.
     command_terminators: tuple[bytes, ...] = (b"\r", b"\n")
+    # The protocol's error code for an unknown command (what a `position_error` fault answers).
+    unknown_command_code: str | None = None
 
     def __init__(self, *, clock) -> None:
         self.clock = clock
@@ -111,6 +114,10 @@ class LineEmulator:
         """Return whether a command starts motion (for the mid-move disconnect)."""
         return False
 
+    def is_position_query(self, command: str) -> bool:
+        """Return whether a command asks for a position (for the `position_error` fault)."""
+        return False
+
     def move_end_s(self) -> float:
         """Return when the motion in progress ends."""
         return self.clock.now_s()
@@ -132,8 +139,9 @@ class LineEmulator:
         # Output the clock made due goes first: it happened before this command arrived.
         self._out += self.tick()
         fault = self._take_fault(command)
-        if fault is not None and fault.kind == "error":
-            self._out += self.error_reply(command, fault.code)
+        if fault is not None and fault.kind in ("error", "position_error"):
+            default = self.unknown_command_code if fault.kind == "position_error" else None
+            self._out += self.error_reply(command, fault.code or default)
             return
         reply = self.handle(command)
         if fault is not None and fault.kind == "disconnect_mid_move":
@@ -150,6 +158,8 @@ class LineEmulator:
             return None
         fault = self._faults[0]
         if fault.kind == "disconnect_mid_move" and not self.is_move(command):
+            return None
+        if fault.kind == "position_error" and not self.is_position_query(command):
             return None
         if fault.count <= 1:
             self._faults.pop(0)

@@ -46,6 +46,7 @@ class MotionModel:
         self._segments = {axis: _Segment(begin.get(axis, 0.0), begin.get(axis, 0.0), clock.now_s(), 1.0)
                           for axis in um_per_native}
         self._applied = {axis: seg.target for axis, seg in self._segments.items()}
+        self.last_start_s = clock.now_s()
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -74,6 +75,7 @@ class MotionModel:
     def start(self, targets: dict[str, float], *, t0_s: float | None = None) -> None:
         """Send axes toward targets from where they are at t0_s (now by default)."""
         t0_s = self.clock.now_s() if t0_s is None else t0_s
+        self.last_start_s = t0_s
         for axis, target in targets.items():
             here = self._segments[axis].at(t0_s)
             self._segments[axis] = _Segment(here, float(target), t0_s, self.speed_per_s[axis])
@@ -89,6 +91,14 @@ class MotionModel:
             self._segments[axis] = _Segment(here, here, now_s, self.speed_per_s[axis])
         self.update()
         return stopped
+
+    def reset_counters(self) -> None:
+        """Stop where the stage is and count from 0 there (a controller restart: the stage itself stays put)."""
+        self.halt()
+        now_s = self.clock.now_s()
+        for axis in self._segments:
+            self._segments[axis] = _Segment(0.0, 0.0, now_s, self.speed_per_s[axis])
+            self._applied[axis] = 0.0
 
     def update(self) -> None:
         """Once every axis is at rest, apply the travel not yet applied to the VirtualStage, as one move."""

@@ -22,14 +22,17 @@ class PriorEmulator(StageEmulator):
     """A ProScan III with an XY stage (and optionally a Z drive)."""
 
     command_terminators = (b"\r",)
+    unknown_command_code = str(ERR_UNKNOWN)
 
     def __init__(self, *, clock, um_per_step: str = "0.04", um_per_step_z: str = "0.1", has_z: bool = False,
-                 range_steps: float = 500_000.0, max_speed_steps_s: float = 50_000.0, stage=None) -> None:
+                 range_steps: float = 500_000.0, max_speed_steps_s: float = 50_000.0, stage=None,
+                 busy_delay_s: float = 0.0) -> None:
         axes = ("x", "y", "z") if has_z else ("x", "y")
         self.resolution = {"x": um_per_step, "y": um_per_step, "z": um_per_step_z}
         super().__init__(clock=clock, um_per_native={a: float(Fraction(self.resolution[a])) for a in axes},
                          speed_per_s={a: max_speed_steps_s for a in axes},
-                         range_native={a: (-range_steps, range_steps) for a in axes}, stage=stage)
+                         range_native={a: (-range_steps, range_steps) for a in axes}, stage=stage,
+                         busy_delay_s=busy_delay_s)
         self.max_speed_steps_s = max_speed_steps_s
         self.speed_percent = 100
         self.compatibility = 1
@@ -39,6 +42,19 @@ class PriorEmulator(StageEmulator):
     def is_move(self, command: str) -> bool:
         """Return whether a command starts motion."""
         return _SEPARATORS.split(command.strip())[0].upper() in ("G", "GR", "U", "D", "SIS")
+
+    def is_position_query(self, command: str) -> bool:
+        """Return whether a command is `PX`, `PY` or `PZ`."""
+        return _SEPARATORS.split(command.strip())[0].upper() in ("PX", "PY", "PZ")
+
+    def on_power_up(self) -> None:
+        """A restart forgets the queue and the moves in it, and reverts speed and compatibility mode."""
+        self._queue.clear()
+        self._active = False
+        self.compatibility = 1
+        self.speed_percent = 100
+        for axis in self.motion.axes:
+            self.motion.speed_per_s[axis] = self.max_speed_steps_s
 
     def error_reply(self, command: str, code: str | None) -> bytes:
         """Return `E,<n>`."""
@@ -129,7 +145,7 @@ class PriorEmulator(StageEmulator):
         return f"{round(self.motion.position(axis))}\r".encode()
 
     def _busy(self, _verb: str, _args: list[str]) -> bytes:
-        mask = sum(_AXIS_BITS[a] for a in self.motion.find_moving_axes())
+        mask = sum(_AXIS_BITS[a] for a in self.reported_moving_axes())
         return f"{mask}\r".encode()
 
     def _speed(self, _verb: str, args: list[str]) -> bytes:

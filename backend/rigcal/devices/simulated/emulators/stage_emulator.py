@@ -22,8 +22,11 @@ class StageEmulator(LineEmulator):
     """A stage controller: axes in native units with a travel range, moving on a MotionModel."""
 
     def __init__(self, *, clock, um_per_native: dict[str, float], speed_per_s: dict[str, float],
-                 range_native: dict[str, tuple[float, float]], stage: VirtualStage | None = None) -> None:
+                 range_native: dict[str, tuple[float, float]], stage: VirtualStage | None = None,
+                 busy_delay_s: float = 0.0) -> None:
         super().__init__(clock=clock)
+        # A controller whose busy flag rises only this long after a move starts (the motion starts at once).
+        self.busy_delay_s = busy_delay_s
         self.stage = stage or build_physics_stage(clock=clock, has_z="z" in um_per_native)
         self.motion = MotionModel(clock=clock, um_per_native=um_per_native, speed_per_s=speed_per_s,
                                   stage=self.stage)
@@ -33,6 +36,23 @@ class StageEmulator(LineEmulator):
         """Return whether a native target lies inside the controller's travel range."""
         lo, hi = self.range_native[axis]
         return lo <= value <= hi
+
+    def reported_moving_axes(self) -> list[str]:
+        """Return the axes the busy flag shows moving: none until `busy_delay_s` after the last move began."""
+        if self.clock.now_s() < self.motion.last_start_s + self.busy_delay_s:
+            return []
+        return self.motion.find_moving_axes()
+
+    def power_cycle(self) -> None:
+        """Restart the controller: motion stops, counters read 0 where the stage stands, settings revert."""
+        with self._lock:
+            self.motion.reset_counters()
+            self._pending_in.clear()
+            self._out.clear()
+            self.on_power_up()
+
+    def on_power_up(self) -> None:
+        """Revert the settings a restart loses (nothing by default)."""
 
     def move_end_s(self) -> float:
         """Return when the motion in progress ends."""
