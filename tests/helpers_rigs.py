@@ -1,6 +1,10 @@
 """A live server on a rig file, and the virtual-asi rig the fault tests pull the cable of."""
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+
+import httpx
 
 from rigcal.config import Settings
 from tests.conftest import LiveServer
@@ -18,3 +22,14 @@ def start_rig_file_server(*, root: Path, text: str = ASI_PTY_RIG) -> LiveServer:
 def find_stage_line(server: LiveServer, *, rig_id: str = "asi", stage: str = "asi-stage"):
     """Return the emulated line of a rig's stage (the test hook to the emulator)."""
     return server.state.rigs.get(rig_id).oracle.lines[stage]
+
+
+@contextmanager
+def serve_asi_rig(*, root: Path) -> Iterator[tuple[LiveServer, httpx.Client]]:
+    """Run a server on the virtual-asi pty rig under root and yield it with a client; stop it afterwards."""
+    server = start_rig_file_server(root=root)
+    try:
+        with httpx.Client(base_url=server.url, timeout=60) as client:
+            yield server, client
+    finally:
+        server.stop()

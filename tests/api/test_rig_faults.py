@@ -6,21 +6,18 @@ the emulator through the rig's emulated line, which is the only test hook.
 
 import time
 
-import httpx
 import pytest
 
 from rigcal.devices.simulated.emulators.base import Fault
 from tests.conftest import wait_for_job
-from tests.helpers_rigs import find_stage_line, start_rig_file_server
+from tests.helpers_rigs import find_stage_line, serve_asi_rig
 
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     """One server on a virtual-asi rig over a pty, shared by the module's tests (in order)."""
-    server = start_rig_file_server(root=tmp_path_factory.mktemp("faults"))
-    with httpx.Client(base_url=server.url, timeout=60) as client:
-        yield server, client
-    server.stop()
+    with serve_asi_rig(root=tmp_path_factory.mktemp("faults")) as served:
+        yield served
 
 
 def _names_the_cut(message: str) -> bool:

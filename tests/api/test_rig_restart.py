@@ -1,0 +1,56 @@
+"""A controller that restarts, and a move that fails on the line, over HTTP: the real ASI driver on a pty
+(rig kind `virtual-asi`); the test reaches the emulator through the rig's emulated line only."""
+
+import time
+
+import pytest
+
+from rigcal.devices.simulated.emulators.base import Fault
+from tests.helpers_rigs import find_stage_line, serve_asi_rig
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """One server on a virtual-asi rig over a pty, shared by the module's tests (in order)."""
+    with serve_asi_rig(root=tmp_path_factory.mktemp("restart")) as served:
+        yield served
+
+
+def _wait_for_status(client, status: str, *, timeout_s: float = 15.0) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        rig = client.get("/api/v1/rigs/asi").json()
+        if rig["status"] == status:
+            return rig
+        time.sleep(0.05)
+    raise AssertionError(f"rig never became {status!r}: {rig}")
+
+
+def test_a_power_cycle_marks_the_rig_as_needing_homing_and_refuses_moves(live):
+    server, client = live
+    resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 1000.0, "y_um": 500.0, "relative": True})
+    assert resp.status_code == 200 and resp.json()["move"]["reached"] is True
+    find_stage_line(server).emulator.power_cycle()
+    rig = _wait_for_status(client, "needs_homing")  # the idle poll reads (0, 0) where nothing was sent
+    assert "origin is lost" in rig["needs_homing"]
+    resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 10.0, "y_um": 0.0, "relative": True})
+    assert resp.status_code == 409
+    assert resp.json()["error"]["code"] == "device_state" and "must be homed" in resp.json()["error"]["message"]
+
+
+def test_homing_gives_the_rig_back(live):
+    _server, client = live
+    assert client.post("/api/v1/rigs/asi/stage/home").status_code == 200
+    rig = client.get("/api/v1/rigs/asi").json()
+    assert rig["status"] == "idle" and rig["needs_homing"] is None
+    resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 10.0, "y_um": 0.0, "relative": True})
+    assert resp.status_code == 200 and resp.json()["move"]["reached"] is True
+
+
+def test_a_move_cut_off_on_the_line_is_503_and_says_the_stage_may_have_moved(live):
+    server, client = live
+    find_stage_line(server).emulator.inject(Fault("disconnect_mid_move"))
+    resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 2000.0, "y_um": 0.0, "relative": True})
+    assert resp.status_code == 503
+    error = resp.json()["error"]
+    assert error["code"] == "device_fault" and error["may_have_moved"] is True
