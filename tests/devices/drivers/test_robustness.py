@@ -124,6 +124,20 @@ def test_zaber_reports_the_lost_reference_itself_on_any_reply(request):
 
 
 @pytest.mark.parametrize("driver", DRIVERS)
+def test_a_restart_while_the_line_was_out_is_found_by_the_read_after_reconnect(request, driver):
+    case = build_case(kind=f"{driver}-emu", request=request)
+    case.stage.move_abs(x_um=1000.0, y_um=500.0)
+    case.emulator.inject(Fault("disconnect_mid_move"))
+    with pytest.raises(DeviceError):
+        case.stage.move_abs(x_um=2000.0, y_um=500.0)
+    case.emulator.power_cycle()
+    case.emulator.reconnect()
+    case.stage.reconnect()
+    case.stage.position()  # what the reconnect service reads back
+    assert "origin is lost" in (case.stage.snapshot().homing_required or "")
+
+
+@pytest.mark.parametrize("driver", DRIVERS)
 def test_moves_and_homing_to_zero_are_not_taken_for_a_restart(request, driver):
     case = build_case(kind=f"{driver}-emu", request=request)
     case.stage.move_abs(x_um=1000.0, y_um=500.0)
