@@ -1,4 +1,4 @@
-"""The Rig tab's fault banner and Reconnect button, against a server whose ASI emulator loses its cable.
+"""The Rig tab's fault and homing banners, against a server whose ASI emulator loses its cable or restarts.
 
 The server runs in process (a LiveServer on a `virtual-asi` rig file) so that the test can pull and
 re-plug the emulated cable; the page is the shipped frontend in Chromium.
@@ -52,5 +52,20 @@ def test_fault_banner_names_the_device_and_reconnect_clears_it(page: Page, live)
     line.plug_in()
     page.click("#reconnect")
     expect(page.locator("#message")).to_contain_text("Rig reconnected.", timeout=TIMEOUT_MS)
+    expect(banner).to_be_hidden()
+    expect(page.locator("#rig-status")).to_have_text("idle")
+
+
+def test_a_controller_restart_shows_the_homing_banner_and_home_clears_it(page: Page, live):
+    line = find_stage_line(live)
+    httpx.post(f"{live.url}/api/v1/rigs/asi/stage/move", json={"x_um": 500.0, "y_um": 0.0, "relative": True})
+    page.goto("/")
+    expect(page.locator("#homing-banner")).to_be_hidden(timeout=TIMEOUT_MS)
+    line.emulator.power_cycle()
+    banner = page.locator("#homing-banner")
+    expect(banner).to_be_visible(timeout=TIMEOUT_MS)  # the idle poll reads the restart within 2 s
+    expect(banner).to_contain_text("origin is lost")
+    page.click("#home-stage")
+    expect(page.locator("#message")).to_contain_text("Stage homed.", timeout=TIMEOUT_MS)
     expect(banner).to_be_hidden()
     expect(page.locator("#rig-status")).to_have_text("idle")

@@ -40,6 +40,12 @@ function renderFaultBanner(faults) {
     el("li", {}, el("span", { className: "device", text: `${f.kind} ${f.device}` }), `: ${f.message}`)));
 }
 
+// A lost origin: moves are refused until the stage is homed; the reason is the server's.
+function renderHomingBanner(reason) {
+  byId("homing-banner").hidden = !reason;
+  setText("homing-banner-reason", reason || "");
+}
+
 export function renderRig(rig) {
   renderStatus(rig);
   const pos = rig.position || {};
@@ -50,6 +56,7 @@ export function renderRig(rig) {
   renderAxis("z", rig.has_z ? pos.z_um : null, rig.has_z ? lim.z : null);
   renderFaults(rig.faults);
   renderFaultBanner(rig.faults);
+  renderHomingBanner(rig.needs_homing);
 }
 
 // Shown when the rig cannot be read: stale numbers must not look current.

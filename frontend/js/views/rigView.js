@@ -2,7 +2,7 @@
 // commands (jog, go to, HALT, reconnect, reset of a virtual rig). It owns the rule for which rig object may be
 // shown (see `showPolled`).
 
-import { getRig, haltStage, moveStage, reconnectRig, resetSimulation } from "../api/client.js";
+import { getRig, haltStage, homeStage, moveStage, reconnectRig, resetSimulation } from "../api/client.js";
 import { byId } from "../lib/dom.js";
 import { messenger } from "../lib/message.js";
 import { startPoller } from "../lib/poller.js";
@@ -143,6 +143,7 @@ export function initRigView() {
   byId("halt").addEventListener("click", () => command(() => haltStage(rigId()), "Stage halted."));
   // A reconnect that fails again answers 503: its message is shown, and the banner keeps the new fault.
   byId("reconnect").addEventListener("click", () => command(() => reconnectRig(rigId()), "Rig reconnected."));
+  byId("home-stage").addEventListener("click", () => command(() => homeStage(rigId()), "Stage homed."));
   byId("reset-simulation").addEventListener("click", () => command(() => resetSimulation(rigId()),
     "Virtual rig reset: stage at its start, as at power-on."));
   state.running = true;
