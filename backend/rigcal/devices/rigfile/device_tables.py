@@ -55,8 +55,12 @@ class PriorAxis(AsiAxis):
     um_per_step: Unit | None = None
 
 
+MicrostepResolution = Annotated[Int, between(1, 65_536, "must be a microstep resolution in 1…65536")]
+
+
 class ZaberAxis(AsiAxis):
     um_per_microstep: Unit | None = None
+    microstep_resolution: MicrostepResolution | None = None
     address: Annotated[Int, between(1, MAX_INT, "must be a valid Zaber address number")] | None = None
     axis: Annotated[Int, between(0, MAX_INT, "must be a valid Zaber axis number")] | None = None
 
@@ -97,6 +101,8 @@ class StageTable(Table):
     baud: PositiveInt | None = None
     reply_timeout_s: PositiveNumber | None = None
     query_retries: Annotated[Int, between(0, 10, "must lie in 0…10")] | None = None
+    busy_rise_window_s: Annotated[PositiveNumber, AfterValidator(
+        lambda v: v if v <= 10 else refuse(f"must be at most 10 s, not {v!r}"))] | None = None
     limits: Limits
     axes: AsiAxes | None = None
 
@@ -126,6 +132,7 @@ class ZaberStageTable(StageTable):
     driver: Literal["zaber"]
     axes: ZaberAxes | None = None
     um_per_microstep: Unit | None = None
+    microstep_resolution: MicrostepResolution | None = None
 
 
 class CameraTable(Table):
