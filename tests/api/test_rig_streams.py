@@ -7,6 +7,7 @@ hook the live feed uses) and SQL statements (through SQLAlchemy's engine events)
 import json
 import threading
 import time
+from datetime import datetime
 
 import httpx
 from sqlalchemy import event
@@ -46,6 +47,24 @@ class SnapCounter:
         self._camera.frame_listeners.remove(self._on_frame)
 
 
+def watch_live(url: str, *, stop: threading.Event, on_frame) -> None:
+    """Follow the live stream as the browser does, fetching each announced frame by `seq`, until `stop`.
+
+    `on_frame(data, png)` gets each `frame` event's data and the PNG response.
+    """
+    with httpx.Client(base_url=url, timeout=20) as client, \
+            client.stream("GET", f"/api/v1/rigs/{RIG}/camera/events") as resp:
+        name = None
+        for line in resp.iter_lines():
+            if line.startswith("event:"):
+                name = line.split(":", 1)[1].strip()
+            elif line.startswith("data:") and name == "frame":
+                data = json.loads(line.split(":", 1)[1])
+                on_frame(data, client.get(f"/api/v1/rigs/{RIG}/camera/frame.png", params={"seq": data["seq"]}))
+                if stop.is_set():
+                    return
+
+
 def test_viewers_share_one_grab_loop_and_fetch_frames_without_snapping(server):
     camera = server.state.rigs.get(RIG).camera
     feed = server.state.rigs.get(RIG).feed
@@ -53,19 +72,10 @@ def test_viewers_share_one_grab_loop_and_fetch_frames_without_snapping(server):
     stop, fetched = threading.Event(), [{} for _ in range(4)]
 
     def viewer(mine: dict) -> None:
-        with httpx.Client(base_url=server.url, timeout=20) as client, \
-                client.stream("GET", f"/api/v1/rigs/{RIG}/camera/events") as resp:
-            name = None
-            for line in resp.iter_lines():
-                if line.startswith("event:"):
-                    name = line.split(":", 1)[1].strip()
-                elif line.startswith("data:") and name == "frame":
-                    seq = json.loads(line.split(":", 1)[1])["seq"]
-                    png = client.get(f"/api/v1/rigs/{RIG}/camera/frame.png", params={"seq": seq})
-                    assert png.status_code == 200 and png.headers["content-type"] == "image/png"
-                    mine[seq] = png.content
-                    if stop.is_set():
-                        return
+        def keep(data: dict, png) -> None:
+            assert png.status_code == 200 and png.headers["content-type"] == "image/png"
+            mine[data["seq"]] = png.content
+        watch_live(server.url, stop=stop, on_frame=keep)
 
     threads = [threading.Thread(target=viewer, args=(mine,), daemon=True) for mine in fetched]
     for t in threads:
@@ -148,3 +158,46 @@ def test_fifty_progress_listeners_read_nothing_from_the_database(server):
         assert s["seen"][-1][1]["state"] == "succeeded" and s["seen"][-1][1]["result"]["frames"] == 2
         progress = [data["progress"] for _, data in s["seen"]]
         assert progress == sorted(progress), "progress never goes backwards"
+
+
+def test_during_a_capture_viewers_and_frame_requests_share_the_jobs_own_frames_at_the_busy_rate(server):
+    rig = server.state.rigs.get(RIG)
+    stop, announced, first = threading.Event(), [[] for _ in range(3)], [threading.Event() for _ in range(3)]
+
+    def viewer(mine: list, seen_first: threading.Event) -> None:
+        def keep(data: dict, png) -> None:
+            mine.append((data["seq"], data["started_at"], png.content))
+            seen_first.set()
+        watch_live(server.url, stop=stop, on_frame=keep)
+
+    threads = [threading.Thread(target=viewer, args=pair, daemon=True) for pair in zip(announced, first)]
+    for t in threads:
+        t.start()
+    assert all(f.wait(20) for f in first), "every viewer saw the idle loop's frame"
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        snaps = []  # (snapping thread, rig holder) of every snap
+        listener = lambda *_: snaps.append((threading.current_thread().name, rig.lease.holder or ""))
+        rig.camera.frame_listeners.append(listener)
+        job_id = client.post(f"/api/v1/rigs/{RIG}/capture-sequences",
+                             json={"plan": "serpentine", "columns": 6, "rows": 4}).json()["job_id"]
+        asked = []
+        while client.get(f"/api/v1/jobs/{job_id}").json()["state"] in ("queued", "running"):
+            asked.append(client.get(f"/api/v1/rigs/{RIG}/camera/frame.png"))  # a fresh frame, no seq
+        rig.camera.frame_listeners.remove(listener)
+        job = wait_for_job(client, job_id)
+    stop.set()
+    for t in threads:
+        t.join(20)
+    assert job["state"] == "succeeded" and job["result"]["frames"] == 24
+    assert asked and all(a.status_code == 200 for a in asked)
+    # While the job held the rig, its snaps served the viewers and the requests: the loop added none (one may
+    # have begun just before the job took the rig).
+    held = [thread for thread, holder in snaps if holder.startswith("job")]
+    assert held.count(f"live-{RIG}") <= 1 and len(held) >= 24, held
+    start, end = (datetime.fromisoformat(job[k]).timestamp() for k in ("started_at", "finished_at"))
+    during = [[(seq, at) for seq, at, _ in mine if start <= at <= end] for mine in announced]
+    assert during[0] and all(d == during[0] for d in during), "every viewer was announced the same frames"
+    gaps_s = [b[1] - a[1] for a, b in zip(during[0], during[0][1:])]
+    assert all(gap >= 1.0 - 1e-3 for gap in gaps_s), f"at most 1 frame/s shown while the job runs: {gaps_s}"
+    assert all(len({png for seq, _, png in mine if seq == s} | {png for seq, _, png in announced[0] if seq == s}) == 1
+               for mine in announced for s, _ in during[0]), "one PNG per frame for everyone"

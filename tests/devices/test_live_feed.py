@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from rigcal.devices.interfaces import Frame
 from rigcal.devices.live_feed import LiveFeed
 from rigcal.devices.simulated.rig import build_virtual_rig
 from rigcal.events import EventBus
@@ -16,7 +17,7 @@ from rigcal.events import EventBus
 def feed():
     rig = build_virtual_rig()
     busy = {"value": False}
-    live = LiveFeed(rig_id=rig.id, camera=rig.camera, bus=EventBus(), rate_hz=4.0,
+    live = LiveFeed(rig_id=rig.id, camera=rig.camera, bus=EventBus(), rate_hz=4.0, busy_rate_hz=1.0,
                     is_busy=lambda: busy["value"], busy_max_age_s=60.0)
     live.busy = busy
     yield live
@@ -63,17 +64,40 @@ def test_a_fresh_frame_is_never_older_than_the_request(feed):
     assert frame.started_s >= asked
 
 
-def test_frames_snapped_by_someone_else_feed_the_viewers_while_busy(feed):
-    feed.busy["value"] = True  # a job holds the rig: the loop adds no snap of its own while frames are fresh
+def offer(feed, *, image, started_s: float) -> int | None:
+    """Hand the feed a frame as the camera does after a snap that began at `started_s`; return the seq shown."""
+    before = feed.bus.latest(feed.topic)
+    for listener in list(feed.camera.frame_listeners):
+        listener(Frame(image=image), started_s)
+    after = feed.bus.latest(feed.topic)
+    return after[0] if after != before else None
+
+
+def test_while_busy_the_jobs_frames_are_shown_at_the_busy_rate_and_the_loop_snaps_nothing(feed):
+    feed.busy["value"] = True  # a job holds the rig and snaps; the loop adds no snap of its own
     with feed.watching():
-        first = feed.bus.wait_newer(feed.topic, after_seq=0, timeout_s=10)  # the loop's first (nothing yet)
+        _, first = feed.bus.wait_newer(feed.topic, after_seq=0, timeout_s=10)  # the loop's first (nothing yet)
         grabs = feed.grabs
-        for _ in range(3):
-            feed.camera.snap()  # what a capture job does
-        time.sleep(2 * feed.interval_s)
-        latest = feed.bus.latest(feed.topic)
+        # The job's snaps every 0.3 s: at 1 per second only those 1.2 s and 2.4 s after the first are shown.
+        shown = [offer(feed, image=first.image, started_s=first.started_s + 0.3 * k) for k in range(1, 9)]
+    assert [seq is not None for seq in shown] == [False, False, False, True, False, False, False, True]
     assert feed.grabs == grabs, "the job's frames were shown; the loop snapped nothing"
-    assert latest[0] > first[0]
+    assert all(feed.frame(seq=seq).live for seq in shown if seq is not None)
+
+
+def test_a_frame_snapped_between_two_live_ones_is_served_but_not_live():
+    rig = build_virtual_rig()
+    slow = LiveFeed(rig_id=rig.id, camera=rig.camera, bus=EventBus(), rate_hz=0.1)  # the loop's next snap: 10 s on
+    try:
+        with slow.watching():
+            _, first = slow.bus.wait_newer(slow.topic, after_seq=0, timeout_s=10)
+            between = offer(slow, image=first.image, started_s=first.started_s + 1.0)  # e.g. for a fresh-frame request
+            assert between is not None and not slow.frame(seq=between).live
+            assert slow.newest_live() is first
+            on_time = offer(slow, image=first.image, started_s=first.started_s + 10.0)
+            assert slow.frame(seq=on_time).live and slow.newest_live().seq == on_time
+    finally:
+        slow.close()
 
 
 def test_a_frame_is_encoded_once_and_decodes_to_the_image(feed):

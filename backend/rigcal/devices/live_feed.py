@@ -2,9 +2,11 @@
 
 Viewers never snap: the loop does, at most `rate_hz`, and only while someone watches (an open live
 stream) or asks for a fresh frame. Every frame the camera snaps for anyone (a capture job included)
-is published too, so while a job takes pictures the loop adds none of its own unless the last one is
-older than `busy_max_age_s`. Frames are PNG-encoded once, on first request, whatever the number of
-viewers (docs/devices.md, "Live view").
+reaches the feed too; while a job holds the rig the feed shows at most `busy_rate_hz` of them (the
+job's other frames are dropped at once, never encoded) and the loop adds a snap of its own only if
+the camera has snapped nothing for `busy_max_age_s`. The frames shown on that cadence are `live`;
+everyone watching is announced the same ones, so each is PNG-encoded once, on first request, whatever
+the number of viewers (docs/devices.md, "Live view").
 """
 
 import threading
@@ -21,6 +23,10 @@ from rigcal.devices.errors import DeviceError
 from rigcal.errors import RigCalError
 
 RECENT_FRAMES = 4  # kept for viewers still fetching a frame announced a moment ago
+# Huffman coding only (a noisy camera frame gains nothing from LZ77 matching) and one fixed row filter
+# (choosing a filter per row doubled the encoding time for no smaller file): docs/bench-viewers.md.
+PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
 
 
 @dataclass
@@ -32,6 +38,7 @@ class LiveFrame:
     started_s: float
     taken_at: float
     started_at: float = 0.0
+    live: bool = True  # on the feed's cadence (announced to streams); False: snapped only for a fresh-frame request
     _png: bytes | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -39,10 +46,7 @@ class LiveFrame:
         """Return the frame as PNG bytes, encoded once for all viewers."""
         with self._lock:
             if self._png is None:
-                # Huffman coding only: a noisy camera frame gains nothing from LZ77 matching, which
-                # costs most of the encoding time (docs/bench-viewers.md).
-                params = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
-                ok, buf = cv2.imencode(".png", self.image, params)
+                ok, buf = cv2.imencode(".png", self.image, PNG_PARAMS)  # releases the GIL while it encodes
                 if not ok:
                     raise DeviceError("the camera frame could not be encoded as PNG")
                 self._png = buf.tobytes()
@@ -58,19 +62,22 @@ class LiveFrame:
 class LiveFeed:
     """One camera, one grab loop, any number of viewers; frames go to the bus topic `frames:<rig id>`."""
 
-    def __init__(self, *, rig_id: str, camera, bus, rate_hz: float = 2.0,
+    def __init__(self, *, rig_id: str, camera, bus, rate_hz: float = 2.0, busy_rate_hz: float = 1.0,
                  is_busy: Callable[[], bool] = lambda: False, busy_max_age_s: float = 2.0) -> None:
         self.rig_id = rig_id
         self.camera = camera
         self.topic = f"frames:{rig_id}"
         self.interval_s = 1.0 / rate_hz
-        self.busy_max_age_s = busy_max_age_s
+        self.busy_interval_s = 1.0 / busy_rate_hz
+        self.busy_max_age_s = max(busy_max_age_s, self.busy_interval_s)
         self.bus = bus
         self._is_busy = is_busy
         self._cond = threading.Condition()
         self._viewers = 0
         self._requests: list[float] = []
         self._recent: deque[LiveFrame] = deque(maxlen=RECENT_FRAMES)
+        self._live_s = float("-inf")  # when the newest live frame's snap began (monotonic)
+        self._seen_s = float("-inf")  # when the newest snap the camera reported began, shown or not
         self._closed = False
         self._thread: threading.Thread | None = None
         self.grabs = 0  # snaps the loop made itself (benchmarks and tests read it)
@@ -102,6 +109,11 @@ class LiveFeed:
                 if item.seq == seq:
                     return item
             return self._recent[-1] if self._recent else None
+
+    def newest_live(self) -> LiveFrame | None:
+        """Return the newest frame on the feed's cadence among the recent ones (None if there is none)."""
+        with self._cond:
+            return next((item for item in reversed(self._recent) if item.live), None)
 
     def fresh_frame(self, *, timeout_s: float = 10.0) -> LiveFrame:
         """Return a frame whose snap began after this call (concurrent callers share one snap)."""
@@ -147,14 +159,21 @@ class LiveFeed:
     def _on_frame(self, frame, started_s: float) -> None:
         # Called in whatever thread snapped (a job's worker, the loop); publishing is only a reference.
         with self._cond:
+            self._seen_s = max(self._seen_s, started_s)
             if self._viewers == 0 and not self._requests:
                 return  # nobody looks: keep no frame alive
+            busy = self._is_busy()
+            live = started_s - self._live_s >= (self.busy_interval_s if busy else self.interval_s)
+            if busy and not live:
+                return  # a job's frame between two shown ones: nobody is handed it, so nothing encodes it
+            if live:
+                self._live_s = started_s
         now, now_s = time.time(), time.monotonic()
-        seq_holder = LiveFrame(seq=0, image=frame.image, started_s=started_s, taken_at=now,
-                               started_at=now - (now_s - started_s))
+        item = LiveFrame(seq=0, image=frame.image, started_s=started_s, taken_at=now,
+                         started_at=now - (now_s - started_s), live=live)
         with self._cond:
-            seq_holder.seq = self.bus.publish(self.topic, seq_holder)
-            self._recent.append(seq_holder)
+            item.seq = self.bus.publish(self.topic, item)
+            self._recent.append(item)
 
     def _ensure_thread(self) -> None:
         if self._thread is None or not self._thread.is_alive():
@@ -163,13 +182,15 @@ class LiveFeed:
 
     def _due(self) -> bool:
         """Return whether the loop should snap now (called under the condition)."""
+        now_s = time.monotonic()
+        if self._is_busy():
+            # A job snaps: its frames serve viewers and requests alike; the loop only fills a long gap.
+            wanted = self._viewers > 0 or bool(self._requests)
+            return wanted and now_s - self._seen_s >= self.busy_max_age_s
         newest_s = self._recent[-1].started_s if self._recent else float("-inf")
         if any(asked_s > newest_s for asked_s in self._requests):
             return True
-        if self._viewers == 0:
-            return False
-        max_age_s = self.busy_max_age_s if self._is_busy() else self.interval_s
-        return time.monotonic() - newest_s >= max_age_s
+        return self._viewers > 0 and now_s - self._live_s >= self.interval_s
 
     def _run(self) -> None:
         while True:

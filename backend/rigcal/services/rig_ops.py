@@ -7,7 +7,6 @@ Reads (`describe_rig`) never touch a device: they show the state the rig's holde
 holds the rig's lease from its first command to its last reply, so nothing slips in between.
 """
 
-import asyncio
 import logging
 from collections.abc import AsyncIterator
 from typing import TYPE_CHECKING
@@ -111,18 +110,28 @@ def follow_frames(*, rig: Rig) -> AsyncIterator[dict]:
 
 
 async def _frames(feed) -> AsyncIterator[dict]:
-    """Yield `frame` descriptions (at most the feed's rate) or `fault` messages while the caller watches."""
+    """Yield `frame` descriptions of the feed's live frames, or `fault` messages, while the caller watches.
+
+    The feed sets the cadence (its rate, lower while a job runs), so every stream announces the same
+    frames and each is encoded once; a frame snapped only for a fresh-frame request is not announced.
+    """
+    announced = 0
     with feed.watching(), feed.bus.subscribe(feed.topic) as sub:
         latest = feed.bus.latest(feed.topic)
         if latest is not None and isinstance(latest[1], LiveFrame):
+            announced = latest[1].seq
             yield {"event": "frame", **latest[1].describe()}
         while True:
             _, value = await sub.next_value()
-            if isinstance(value, LiveFrame):
-                yield {"event": "frame", **value.describe()}
-            elif isinstance(value, RigCalError):
+            if isinstance(value, RigCalError):
                 yield {"event": "fault", "message": value.message}
-            await asyncio.sleep(feed.interval_s)  # each stream is paced; frames in between are skipped
+                continue
+            # The slot holds only the newest value: a request's frame may have displaced a live one.
+            frame = value if isinstance(value, LiveFrame) and value.live else feed.newest_live()
+            if frame is not None and frame.seq > announced:
+                announced = frame.seq
+                yield {"event": "frame", **frame.describe()}
+
 
 def _reopen(device) -> str | None:
     """Reconnect one faulted device; return None, or the new fault when it fails again (kept on the device)."""
