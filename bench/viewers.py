@@ -8,90 +8,32 @@ listeners are threads of this process, each with its own HTTP connection, doing 
   - a progress listener follows GET jobs/{id}/events to the end.
 It prints
   1. capture throughput (frames/s of the paper's 41-frame capture, from the job's own start and end times)
-     with 0, 4 and 20 stream viewers, 4 polling viewers, and 50 progress listeners, in interleaved rounds,
-     each as a ratio to the unloaded rate of its own round (median over rounds), with the snaps the grab
-     loop added; and
+     with 4 and 20 stream viewers, 4 polling viewers and 50 progress listeners; in every round each loaded
+     capture is paired with an unloaded one run next to it (which goes first alternates between rounds, so
+     a drifting machine load favours neither), and given as the ratio to its pair (median over rounds),
+     with the frames each viewer was shown per second of the capture (the live view's rate during a job);
   2. GET /health and GET /rigs/{id} latency while idle and during a 10 mm move that takes real time
      (RIGCAL_VIRTUAL_TIME_SCALE, default 1.0: 5 s of simulated travel take 5 s), median and max.
-The machine is shared: the load average is printed before and after; compare ratios, not seconds.
+The machine is shared: the load average is printed before, during and after; compare ratios, not seconds.
 
-Run:   .venv/bin/python bench/viewers.py [--rounds 3] [--time-scale 1.0] [--client-nice 19]
+Run:   .venv/bin/python bench/viewers.py [--rounds 5] [--time-scale 1.0] [--client-nice 19]
 """
 
 import argparse
-import json
 import os
 import platform
-import socket
 import statistics
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from datetime import datetime
-from pathlib import Path
 
 import httpx
+from _served import Server, load, sse_events
 
-ROOT = Path(__file__).resolve().parents[1]
 RIG = "virtual"
 CLIENT_NICE = 19
 CAPTURE = {"plan": "paper", "x0_um": 0.0, "y0_um": 0.0}
-
-
-def free_port() -> int:
-    """Return a free TCP port on loopback."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-class Server:
-    """`python -m rigcal.cli serve` on a free port with a fresh data dir."""
-
-    def __init__(self, *, time_scale: float) -> None:
-        self.dir = Path(tempfile.mkdtemp(prefix="rigcal-bench-viewers-"))
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "RIGCAL_DATA_DIR": str(self.dir / "data"),
-               "RIGCAL_VIRTUAL_TIME_SCALE": str(time_scale), "PYTHONPATH": str(ROOT / "backend")}
-        self.log = (self.dir / "server.log").open("wb")
-        self.proc = subprocess.Popen([sys.executable, "-m", "rigcal.cli", "serve", "--port", str(self.port)],
-                                     env=env, stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.url}/api/v1/health", timeout=2).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        raise RuntimeError(f"server did not start; see {self.dir / 'server.log'}")
-
-    def cpu_s(self) -> float:
-        """Return the server process's CPU time so far (user + system, all threads)."""
-        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-    def stop(self) -> None:
-        """Stop the server."""
-        self.proc.terminate()
-        try:
-            self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-        self.log.close()
-
-
-def sse_events(response):
-    """Yield (event, data) pairs of a server-sent event stream."""
-    name = None
-    for line in response.iter_lines():
-        if line.startswith("event:"):
-            name = line.split(":", 1)[1].strip()
-        elif line.startswith("data:") and name:
-            yield name, json.loads(line.split(":", 1)[1])
-            name = None
 
 
 def as_client() -> None:
@@ -201,52 +143,57 @@ def latency_ms(client: httpx.Client, path: str, *, n: int) -> list[float]:
     return out
 
 
-def load() -> str:
-    """Return the 1/5/15-minute load averages."""
-    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+CONFIGS = [("4 stream viewers", "stream", 4, 0), ("20 stream viewers", "stream", 20, 0),
+           ("4 polling viewers", "poll", 4, 0), ("50 progress listeners", "stream", 0, 50)]
 
 
-CONFIGS = [("0 viewers", "stream", 0, 0), ("4 stream viewers", "stream", 4, 0),
-           ("20 stream viewers", "stream", 20, 0), ("4 polling viewers", "poll", 4, 0),
-           ("50 progress listeners", "stream", 0, 50)]
+def measure(client: httpx.Client, server: Server, *, kind: str, viewers: int, listeners: int) -> dict:
+    """Run one capture under a load; return its rate, what was delivered, and CPU per captured frame."""
+    server_cpu0, client_cpu0 = server.cpu_s(), time.process_time()
+    if listeners:
+        rate, got = run_capture(client, listeners=listeners)
+    else:
+        rate, got = with_viewers(client, kind=kind, n=viewers)
+    watchers = viewers or listeners
+    return {"rate": rate, "got": got, "per_watcher_hz": got / watchers * rate / 41 if watchers else 0.0,
+            "server_cpu": (server.cpu_s() - server_cpu0) / 41, "client_cpu": (time.process_time() - client_cpu0) / 41}
 
 
-def bench_throughput(*, rounds: int, time_scale: float) -> None:
-    """Section 1: interleaved rounds of every configuration, ratios to the round's unloaded rate."""
+def bench_throughput(*, rounds: int) -> None:
+    """Section 1: rounds of every configuration, each loaded capture paired with an unloaded one."""
     server = Server(time_scale=0.0)
+    runs: dict[str, list[dict]] = {name: [] for name, *_ in [("0 viewers",), *CONFIGS]}
+    ratios: dict[str, list[float]] = {name: [] for name, *_ in CONFIGS}
     try:
         with httpx.Client(base_url=server.url, timeout=120) as client:
             run_capture(client)  # warm-up (imports, caches, first database pages)
-            results = {name: [] for name, *_ in CONFIGS}
-            extra = {name: [] for name, *_ in CONFIGS}
-            cpu = {name: [] for name, *_ in CONFIGS}
             for r in range(rounds):
                 for name, kind, viewers, listeners in CONFIGS:
-                    server_cpu0, client_cpu0 = server.cpu_s(), time.process_time()
-                    if listeners:
-                        rate, got = run_capture(client, listeners=listeners)
-                    else:
-                        rate, got = with_viewers(client, kind=kind, n=viewers)
-                    cpu[name].append(((server.cpu_s() - server_cpu0) / 41, (time.process_time() - client_cpu0) / 41))
-                    results[name].append(rate)
-                    extra[name].append(got)
-                    print(f"  round {r + 1}: {name:24s} {rate:6.3f} frames/s  ({got} frames/events delivered; "
-                          f"CPU per frame: server {cpu[name][-1][0]:.3f} s, clients {cpu[name][-1][1]:.3f} s; "
-                          f"load {load()})", flush=True)
-        print("\n1. Paper capture (41 frames) throughput, median over rounds; ratio per round to its 0-viewer run")
-        print("(server and client CPU: seconds of CPU per captured frame, all threads; the clients run on the same")
-        print(" two cores as the server, as browsers on the lab PC would)")
-        print(f"{'configuration':24s} {'frames/s':>9s} {'ratio':>7s} {'min ratio':>9s} {'delivered':>10s} "
-              f"{'server CPU':>10s} {'client CPU':>10s}")
-        base = results["0 viewers"]
-        for name, *_ in CONFIGS:
-            ratios = [v / b for v, b in zip(results[name], base)]
-            print(f"{name:24s} {statistics.median(results[name]):9.3f} {statistics.median(ratios):7.3f} "
-                  f"{min(ratios):9.3f} {statistics.median(extra[name]):10.0f} "
-                  f"{statistics.median(c[0] for c in cpu[name]):10.3f} "
-                  f"{statistics.median(c[1] for c in cpu[name]):10.3f}")
+                    pair = [("0 viewers", "stream", 0, 0), (name, kind, viewers, listeners)]
+                    done = {}
+                    for label, *load_args in pair if r % 2 == 0 else pair[::-1]:
+                        done[label] = measure(client, server, kind=load_args[0], viewers=load_args[1],
+                                              listeners=load_args[2])
+                        runs[label].append(done[label])
+                    ratios[name].append(done[name]["rate"] / done["0 viewers"]["rate"])
+                    print(f"  round {r + 1}: {name:22s} {done[name]['rate']:6.3f} frames/s vs "
+                          f"{done['0 viewers']['rate']:6.3f} unloaded: ratio {ratios[name][-1]:.3f} "
+                          f"({done[name]['got']} delivered; server CPU per frame {done[name]['server_cpu']:.3f} s vs "
+                          f"{done['0 viewers']['server_cpu']:.3f} s; load {load()})", flush=True)
     finally:
         server.stop()
+    print(f"\n1. Paper capture (41 frames), {rounds} rounds; ratio: to the unloaded capture run next to it, median")
+    print("(shown/s: frames or events each viewer or listener was handed per second of the capture; CPU: seconds")
+    print(" per captured frame, all threads; the clients run on the same two cores as the server, at low priority)")
+    print(f"{'configuration':22s} {'frames/s':>9s} {'ratio':>6s} {'min':>6s} {'max':>6s} {'delivered':>9s} "
+          f"{'shown/s':>8s} {'server CPU':>10s} {'client CPU':>10s}")
+    for name, measured in runs.items():
+        got = ratios.get(name, [1.0])
+        print(f"{name:22s} {statistics.median(m['rate'] for m in measured):9.3f} {statistics.median(got):6.3f} "
+              f"{min(got):6.3f} {max(got):6.3f} {statistics.median(m['got'] for m in measured):9.0f} "
+              f"{statistics.median(m['per_watcher_hz'] for m in measured):8.2f} "
+              f"{statistics.median(m['server_cpu'] for m in measured):10.3f} "
+              f"{statistics.median(m['client_cpu'] for m in measured):10.3f}")
 
 
 def bench_health_during_move(*, time_scale: float, n: int) -> None:
@@ -284,7 +231,7 @@ def bench_health_during_move(*, time_scale: float, n: int) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--time-scale", type=float, default=float(os.environ.get("RIGCAL_VIRTUAL_TIME_SCALE", "1.0")))
     parser.add_argument("--latency-requests", type=int, default=100)
     parser.add_argument("--client-nice", type=int, default=19, help="niceness of the client threads (0: none)")
@@ -293,7 +240,7 @@ def main() -> int:
     CLIENT_NICE = args.client_nice
     print(f"bench/viewers.py — {args.rounds} rounds; client threads at nice {CLIENT_NICE}; python "
           f"{platform.python_version()}, {os.cpu_count()} CPUs (shared); load average {load()}")
-    bench_throughput(rounds=args.rounds, time_scale=args.time_scale)
+    bench_throughput(rounds=args.rounds)
     bench_health_during_move(time_scale=args.time_scale, n=args.latency_requests)
     print(f"\nload average at the end: {load()}")
     return 0
