@@ -8,7 +8,7 @@ import numpy as np
 from _sim import distorted_overlap_shift_px, ideal_shift_px, track_errors_px, undistort_px
 
 from rigcal.calibration.grid.overlaps import estimate_flat_field, normalise_frame, track_correspondences
-from rigcal.calibration.grid.sift import register_pair
+from rigcal.calibration.grid.keypoint_registration import register_pair
 
 
 def registration_comparison(*, cap, cal, optics, features_s_per_frame: float, pitch_um: float) -> dict:

@@ -36,7 +36,8 @@ def _vm_hwm_kb() -> int | None:
 
 # The grid calibration's sources, relative to backend/rigcal/calibration (the code under test).
 GRID_SOURCES = ("grid/pipeline", "grid/full_fit", "grid/full_model", "grid/stage_model", "grid/radial",
-                "grid/overlaps", "grid/sift", "lines", "grid/paper_model", "grid/paper_distortion", "grid/homography")
+                "grid/overlaps", "grid/sift", "grid/keypoint_registration", "lines", "grid/paper_model",
+                "grid/paper_pairs", "grid/paper_distortion", "grid/homography")
 
 
 def calibration_source_hash() -> str:

@@ -5,7 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from rigcal.calibration.grid.sift import FrameFeatures, detect_features, register_pair
+from rigcal.calibration.grid.keypoint_registration import register_pair
+from rigcal.calibration.grid.sift import FrameFeatures, detect_features
 from rigcal.devices.simulated.optics import camera_matrix, undistort_px
 from rigcal.devices.simulated.rig import build_virtual_rig
 

@@ -15,6 +15,7 @@ from rigcal.calibration.grid.coarse_map import CoarseMap, fit_camera_map, select
 from rigcal.calibration.grid.frame_source import FrameSource, NormalisedFrames, sample_frames
 from rigcal.calibration.grid.full_fit import FitData
 from rigcal.calibration.grid.full_model import FullModel, fit_rig_model
+from rigcal.calibration.grid.keypoint_registration import register_pair
 from rigcal.calibration.grid.overlaps import (
     flat_field_from_samples,
     gain_from_samples,
@@ -23,7 +24,7 @@ from rigcal.calibration.grid.overlaps import (
     uniform_flat_from_samples,
 )
 from rigcal.calibration.grid.registration import PairShift, reduce_frame, register_guided, register_seed
-from rigcal.calibration.grid.sift import FrameFeatures, detect_features, register_pair
+from rigcal.calibration.grid.sift import FrameFeatures, detect_features
 from rigcal.calibration.grid.track_noise import predict_correspondence_sigma_px
 from rigcal.calibration.jsonable import to_jsonable
 from rigcal.calibration.lines import extract_line_points

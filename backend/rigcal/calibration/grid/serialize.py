@@ -63,7 +63,8 @@ def paper_model_to_dict(*, model) -> dict:
 
 def paper_model_from_dict(*, data: dict):
     """Rebuild a paper model from its stored form."""
-    from rigcal.calibration.grid.paper_model import PairResult, PaperModel
+    from rigcal.calibration.grid.paper_model import PaperModel
+    from rigcal.calibration.grid.paper_pairs import PairResult
 
     if data.get("schema") != PAPER_SCHEMA:
         raise CalibrationInputError(f"not a paper model of schema {PAPER_SCHEMA}: {data.get('schema')!r}",
