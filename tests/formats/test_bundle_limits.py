@@ -12,17 +12,11 @@ import cv2
 import numpy as np
 import pytest
 
-from rigcal.api.errors import status_and_code
 from rigcal.errors import ValidationError
 from rigcal.formats.bundles import DEFAULT_LIMITS, BundleLimits, parse_bundle_zip
+from rigcal.formats.errors import BundleTooLargeError, FormatError
 from tests.helpers_bundles import bundle_files, encode_image, snap_virtual_grid, zip_bundle
 from tests.memory import peak_rss
-
-
-def http_status(error) -> int:
-    """The public HTTP status of a format error (the one table, api/errors.py)."""
-    return status_and_code(exc=error)[0]
-
 
 MIB = 1 << 20
 CEILING_MIB = 120  # far below any of the decoded sizes below (2 GiB and more)
@@ -69,7 +63,7 @@ def test_sixteen_all_zero_11585_px_frames_are_refused_from_their_headers():
     assert len(data) < 100_000, "a small upload that would decode to 16 × 134 Mpx"
     with peak_rss() as peak:
         error = refused(data)
-    assert http_status(error) == 413 and error.file == "f00.png"
+    assert type(error) is BundleTooLargeError and error.file == "f00.png"
     assert f"{DEFAULT_LIMITS.max_frame_pixels} pixels per frame" in error.message
     assert peak.growth_mib < CEILING_MIB
 
@@ -79,7 +73,7 @@ def test_frames_within_the_frame_limit_but_over_the_capture_budget_are_refused_b
     data = frames_zip(zero_png(side), 40, side_px=side)
     with peak_rss() as peak:
         error = refused(data)
-    assert http_status(error) == 413 and error.file == "manifest.csv"
+    assert type(error) is BundleTooLargeError and error.file == "manifest.csv"
     assert f"the limit is {DEFAULT_LIMITS.max_capture_pixels} pixels per capture" in error.message
     assert peak.growth_mib < CEILING_MIB
 
@@ -114,7 +108,7 @@ def test_a_member_is_never_read_whole_before_its_header_is_checked():
     assert len(data) < 4 * MIB
     with peak_rss() as peak:
         error = refused(data)
-    assert http_status(error) == 413 and error.file == "f00.png" and "pixels per frame" in error.message
+    assert type(error) is BundleTooLargeError and error.file == "f00.png" and "pixels per frame" in error.message
     assert peak.growth_mib < CEILING_MIB
 
 
@@ -122,7 +116,7 @@ def test_a_member_over_the_per_file_cap_is_refused_before_reading():
     data = _member_bomb(header=_png_header(64, 64), zeros_bytes=600 * MIB)
     with peak_rss() as peak:
         error = refused(data)
-    assert http_status(error) == 413 and error.file == "f00.png"
+    assert type(error) is BundleTooLargeError and error.file == "f00.png"
     assert f"the limit is {DEFAULT_LIMITS.max_member_bytes} bytes per file" in error.message
     assert peak.growth_mib < CEILING_MIB
 
@@ -131,7 +125,8 @@ def test_a_member_that_unpacks_to_more_than_it_declares_is_cut_off():
     data = _member_bomb(header=_png_header(64, 64), zeros_bytes=200 * MIB, declared=4096)
     with peak_rss() as peak:
         error = refused(data)
-    assert http_status(error) in (413, 422) and error.file == "f00.png"
+    # zipfile stops at the declared size, and the entry's CRC then fails: a format error naming the entry
+    assert type(error) is FormatError and error.file == "f00.png" and "Bad CRC-32" in error.message
     assert peak.growth_mib < CEILING_MIB
 
 
@@ -145,7 +140,7 @@ def test_mixed_8_and_16_bit_frames_are_refused_naming_the_frame(grid):
     files = bundle_files(shots=shots, meta=meta)
     files["frames/frame_002.png"] = encode_image(shots[2].image.astype(np.uint16) * 257)
     error = refused(zip_bundle(files))
-    assert (http_status(error), error.file, error.field) == (422, "frames/frame_002.png", "bit_depth")
+    assert (type(error), error.file, error.field) == (FormatError, "frames/frame_002.png", "bit_depth")
     assert "16-bit" in error.message and "frames/frame_000.png is 8-bit" in error.message
 
 

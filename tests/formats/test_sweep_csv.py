@@ -2,16 +2,9 @@
 
 import pytest
 
-from rigcal.api.errors import status_and_code
 from rigcal.devices.simulated.gauge import VirtualGaugeRig, simulate_sweep, sweep_to_csv
-from rigcal.errors import ValidationError
-from rigcal.formats.sweep_csv import COLUMNS, SweepTooLargeError, parse_sweep_csv
-
-
-def http_status(error) -> int:
-    """The public HTTP status of a format error (the one table, api/errors.py)."""
-    return status_and_code(exc=error)[0]
-
+from rigcal.formats.errors import FormatError, SweepTooLargeError
+from rigcal.formats.sweep_csv import COLUMNS, parse_sweep_csv
 
 HEADER = ",".join(COLUMNS)
 
@@ -27,10 +20,12 @@ def rows_text(per_axis: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
-def refusal(text: str | bytes, file: str = "sweep.csv") -> ValidationError:
+def refusal(text: str | bytes, file: str = "sweep.csv") -> FormatError:
+    """The error a sweep is refused with: a format error (not a size limit), naming the place in the file."""
     data = text.encode() if isinstance(text, str) else text
-    with pytest.raises(ValidationError) as info:
+    with pytest.raises(FormatError) as info:
         parse_sweep_csv(data=data, file=file)
+    assert type(info.value) is FormatError
     return info.value
 
 
@@ -103,7 +98,7 @@ def test_unbalanced_quotes_are_refused():
     assert error.line is not None and "CSV" in error.message
 
 
-def test_too_many_rows_or_bytes_are_413():
+def test_too_many_rows_are_refused_as_too_large():
     with pytest.raises(SweepTooLargeError) as info:
         parse_sweep_csv(data=rows_text(per_axis=5).encode(), file="big.csv", max_rows=10)
-    assert http_status(info.value) == 413 and info.value.line == 12
+    assert (info.value.file, info.value.line) == ("big.csv", 12)

@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 from rigcal.formats.bundle_files import BundleTooLargeError, check_relative_path
 from rigcal.formats.errors import FormatError
 from rigcal.formats.limits import MAX_JSON_DEPTH, json_depth
+from rigcal.formats.text_cells import MAX_ABS_VALUE, decode_text, parse_number
 
 FORMAT = "rigcal.capture/1"
 KINDS = ("grid",)
@@ -23,8 +24,6 @@ NULLABLE_NUMBERS = ("ruler_pitch_um", "step_x_um", "step_y_um", "nominal_um_per_
                     "objective_magnification")
 INTEGER_KEYS = ("image_width", "image_height")
 RESERVED_KEYS = ("import", "manifest_step_x_um", "manifest_step_y_um")
-MAX_ABS_VALUE = 1e9  # µm (1 km) or px: far beyond any rig, so a typo or an overflow attempt is refused
-_NUMBER = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 
 
 class ManifestRow(NamedTuple):
@@ -42,23 +41,6 @@ class ManifestRow(NamedTuple):
 
 class _DuplicateKey(Exception):
     pass
-
-
-def decode_text(*, data: bytes, file: str) -> str:
-    """Decode UTF-8 text (a BOM is allowed), naming the line of the first bad byte."""
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise FormatError(f"{file} line {line} is not UTF-8 text", file=file, line=line) from None
-
-
-def parse_number(*, text: str, file: str, line: int, field: str) -> float:
-    """Parse a finite decimal number within ±MAX_ABS_VALUE from a text cell."""
-    if not _NUMBER.fullmatch(text) or not abs(value := float(text)) <= MAX_ABS_VALUE:
-        raise FormatError(f"{file} line {line}: {field} must be a finite number within ±{MAX_ABS_VALUE:g}, "
-                              f"got {text!r}", file=file, line=line, field=field)
-    return value
 
 
 def _line_of_key(text: str, key: str) -> int | None:

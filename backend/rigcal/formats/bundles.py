@@ -33,7 +33,6 @@ from rigcal.formats.bundle_meta import (
     CAPTURE_FILE,
     FORMAT,
     MANIFEST_FILE,
-    MAX_ABS_VALUE,
     OPTIONAL_COLUMNS,
     REQUIRED_COLUMNS,
     RESERVED_KEYS,
@@ -44,6 +43,7 @@ from rigcal.formats.bundle_meta import (
 from rigcal.formats.errors import FormatError
 from rigcal.formats.fiji import FIJI_FILES, find_tile_configuration, parse_tile_configuration
 from rigcal.formats.image_headers import ImageHeader
+from rigcal.formats.text_cells import MAX_ABS_VALUE
 
 __all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "BundleLimits", "BundleTooLargeError", "ExportFrame",
            "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip",

@@ -1,10 +1,13 @@
-"""Fiji / BigStitcher TileConfiguration.txt: the tiles and their positions in pixels, converted to µm."""
+"""Fiji / BigStitcher TileConfiguration.txt: the tiles and their positions in pixels, read (converted to µm)
+and written (the frames' fitted positions, as TileConfiguration.registered.txt)."""
 
 import re
+from collections.abc import Iterable
 
-from rigcal.formats.bundle_files import BundleTooLargeError, check_relative_path
-from rigcal.formats.bundle_meta import ManifestRow, decode_text, parse_number
-from rigcal.formats.errors import FormatError
+from rigcal.formats.bundle_files import check_relative_path
+from rigcal.formats.bundle_meta import ManifestRow
+from rigcal.formats.errors import BundleTooLargeError, FormatError
+from rigcal.formats.text_cells import decode_text, parse_number
 
 FIJI_FILES = ("TileConfiguration.txt", "TileConfiguration.registered.txt")
 _DIM = re.compile(r"dim\s*=\s*(\S*)")
@@ -66,3 +69,14 @@ def _parse_tile(*, text: str, file: str, line: int, index: int, um_per_px: float
     x_px = parse_number(text=match.group(1), file=file, line=line, field="x")
     y_px = parse_number(text=match.group(2), file=file, line=line, field="y")
     return ManifestRow(line=line, index=index, file=tile, x_um=x_px * um_per_px, y_um=y_px * um_per_px)
+
+
+def write_tile_configuration(*, tiles: Iterable[tuple[str, float, float]], origin: str) -> str:
+    """Return a 2-D TileConfiguration text: one `file; ; (x, y)` line per (file, x_px, y_px), to 0.001 px.
+
+    `origin` says in the header comment where the positions come from.
+    """
+    lines = ["# Define the number of dimensions we are working on", "dim = 2", "",
+             f"# Define the image coordinates (in pixels), {origin}"]
+    lines += [f"{name}; ; ({x_px:.3f}, {y_px:.3f})" for name, x_px, y_px in tiles]
+    return "\n".join(lines) + "\n"

@@ -10,8 +10,8 @@ import csv
 import io
 from typing import NamedTuple
 
-from rigcal.formats.bundle_meta import decode_text, parse_number
 from rigcal.formats.errors import FormatError, SweepTooLargeError
+from rigcal.formats.text_cells import decode_text, parse_number
 
 COLUMNS = ("axis", "x_um", "y_um", "z_um", "u_um", "v_um", "w_um")
 AXES = ("X", "Y", "Z")

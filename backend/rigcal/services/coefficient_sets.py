@@ -4,6 +4,7 @@ and two side by side (each parameter's difference and whether it is significant:
 import numpy as np
 
 from rigcal.calibration.grid.serialize import full_model_from_dict
+from rigcal.formats.fiji import write_tile_configuration
 from rigcal.reports.parameters import all_parameters, compare_parameters
 from rigcal.storage import captures_repo, coefficients_repo
 
@@ -50,8 +51,7 @@ def read_tile_configuration(*, sessions, coefficient_set_id: int) -> str:
     full = full_model_from_dict(data=r.full_model)
     positions = np.array(r.full_model["stats"]["frame_positions_um"])
     # Fiji places tile k at -(content shift): a sample point moves by J·ΔP in the image.
-    offsets = -(positions - positions[0]) @ full.J.T
-    lines = ["# Define the number of dimensions we are working on", "dim = 2", "",
-             "# Define the image coordinates (in pixels), fitted by RigCal's full model"]
-    lines += [f"{f.file_name}; ; ({o[0]:.3f}, {o[1]:.3f})" for f, o in zip(capture.frames, offsets)]
-    return "\n".join(lines) + "\n"
+    offsets_px = -(positions - positions[0]) @ full.J.T
+    return write_tile_configuration(tiles=((f.file_name, float(o[0]), float(o[1]))
+                                           for f, o in zip(capture.frames, offsets_px)),
+                                    origin="fitted by RigCal's full model")
