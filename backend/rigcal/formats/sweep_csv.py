@@ -8,7 +8,7 @@ docs/sweep-csv.md has the details.
 
 import csv
 import io
-from typing import NamedTuple
+from dataclasses import dataclass
 
 from rigcal.formats.errors import FormatError, SweepTooLargeError
 from rigcal.formats.text_cells import decode_text, parse_number
@@ -20,11 +20,12 @@ MAX_SWEEP_BYTES = 16 << 20
 MAX_SWEEP_ROWS = 100_000
 
 
+@dataclass(frozen=True, slots=True)
+class SweepReading:
+    """One reading: the axis that moved, the encoder position x/y/z and the sensor readings u/v/w (µm).
 
-class SweepRow(NamedTuple):
-    """One reading: the axis that moved, the encoder position x/y/z and sensor readings u/v/w (µm)."""
+    A CSV row, a reading taken on a rig and a stored sweep point (api/schemas: SweepPointRead) are all one."""
 
-    line: int
     axis: str
     x_um: float
     y_um: float
@@ -34,8 +35,15 @@ class SweepRow(NamedTuple):
     w_um: float
 
     def to_record(self, *, index: int) -> dict:
-        """Return the row as the values of a stored sweep point."""
+        """Return the reading as the values of a stored sweep point."""
         return {"index": index, **{name: getattr(self, name) for name in COLUMNS}}
+
+
+@dataclass(frozen=True, slots=True)
+class SweepRow(SweepReading):
+    """A reading as the CSV gives it, with the line it stands on."""
+
+    line: int
 
 
 def _check_header(*, cells: list[str], file: str, line: int) -> None:
@@ -66,8 +74,9 @@ def _parse_row(*, cells: list[str], file: str, line: int) -> SweepRow:
     if cells[0] not in AXES:
         raise FormatError(f"{file} line {line}: axis must be X, Y or Z, got {cells[0]!r}", file=file,
                               line=line, field="axis")
-    values = [parse_number(text=text, file=file, line=line, field=name) for name, text in zip(COLUMNS[1:], cells[1:])]
-    return SweepRow(line, cells[0], *values)
+    values = {name: parse_number(text=text, file=file, line=line, field=name)
+              for name, text in zip(COLUMNS[1:], cells[1:])}
+    return SweepRow(axis=cells[0], **values, line=line)
 
 
 def _check_axes(*, rows: list[SweepRow], file: str) -> None:

@@ -8,8 +8,8 @@ import numpy as np
 from rigcal.devices.errors import DeviceStateError, LimitError
 from rigcal.devices.interfaces import DisplacementSensor, Stage, StageLimits
 from rigcal.errors import ValidationError
+from rigcal.formats.sweep_csv import AXES, SweepReading
 
-AXES = ("X", "Y", "Z")
 SENSORS = ("A", "B", "C")  # facing the gauge block's X, Y, Z test surfaces: readings u, v, w
 MIN_POINTS_PER_AXIS = 3
 MAX_POINTS_PER_AXIS = 1000
@@ -39,23 +39,6 @@ class SweepPlan:
         """Return the plan as plain data (it is stored with its job)."""
         return {"name": "sweep", "center_um": list(self.center_um), "points_per_axis": self.points_per_axis,
                 "span_um": self.span_um, "dwell_s": self.dwell_s, "targets": [vars(t) for t in self.targets]}
-
-
-@dataclass(frozen=True)
-class SweepReading:
-    """A reading at standstill: the encoder position read back and sensors A, B, C (µm)."""
-
-    axis: str
-    x_um: float
-    y_um: float
-    z_um: float
-    u_um: float
-    v_um: float
-    w_um: float
-
-    def to_record(self, *, index: int) -> dict:
-        """Return the reading as the values of a stored sweep point."""
-        return {"index": index, **vars(self)}
 
 
 def make_sweep_plan(*, center_um: tuple[float, float, float], points_per_axis: int = 25,

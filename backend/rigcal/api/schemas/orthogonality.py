@@ -4,9 +4,11 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 
 from rigcal.api.schemas.base import Id, InputModel, PositionUm, Seed
 from rigcal.api.schemas.jobs import JobOutcomeRead
+from rigcal.formats.sweep_csv import SweepReading
 
 # JSON has no tuples: the tuples take lists (strict=False) while their numbers stay strict.
 Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
@@ -34,15 +36,11 @@ class SweepListItemRead(_SweepBase, JobOutcomeRead):
     points: int
 
 
-class SweepPointRead(BaseModel):
+@pydantic_dataclass(frozen=True)
+class SweepPointRead(SweepReading):
+    """A stored sweep point: the reading (the formats' one type of it) and its place in the sweep."""
+
     index: int
-    axis: str
-    x_um: float
-    y_um: float
-    z_um: float
-    u_um: float
-    v_um: float
-    w_um: float
 
 
 class SweepRead(_SweepBase):
