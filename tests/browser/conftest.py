@@ -97,6 +97,27 @@ class ServerProcess:
         self.proc = None
 
 
+def own_server_fixtures(data_dir_name: str):
+    """Return the two module fixtures of a module whose pages need a server of their own (a fresh database, or
+    restarts that must not disturb the session's server): `own_server`, the started ServerProcess (stop() and
+    start() restart it for real), and `browser_context_args`, pointing the module's pages at it.
+
+    A module takes both by name: `own_server, browser_context_args = own_server_fixtures("guide-data")`.
+    """
+
+    @pytest.fixture(scope="module", name="own_server")
+    def _own_server(tmp_path_factory):
+        process = ServerProcess(tmp_path_factory.mktemp(data_dir_name)).start()
+        yield process
+        process.stop()
+
+    @pytest.fixture(scope="module", name="browser_context_args")
+    def _browser_context_args(own_server):
+        return {"base_url": own_server.base}
+
+    return _own_server, _browser_context_args
+
+
 @pytest.fixture(scope="session")
 def server(tmp_path_factory):
     """Start the server, wait for /api/v1/health, yield its base URL, stop it at the end."""

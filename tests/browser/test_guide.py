@@ -10,10 +10,9 @@ import json
 import time
 import urllib.request
 
-import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import ServerProcess
+from tests.browser.conftest import own_server_fixtures
 from tests.conftest import poll_until
 
 RIG = "virtual"
@@ -21,16 +20,7 @@ TIMEOUT_MS = 10_000
 CALIBRATION_TIMEOUT_MS = 300_000
 
 
-@pytest.fixture(scope="module")
-def fresh(tmp_path_factory):
-    process = ServerProcess(tmp_path_factory.mktemp("guide-data")).start()
-    yield process
-    process.stop()
-
-
-@pytest.fixture(scope="module")
-def browser_context_args(fresh):
-    return {"base_url": fresh.base}
+own_server, browser_context_args = own_server_fixtures("guide-data")
 
 
 def call(base: str, method: str, path: str, body: dict | None = None):
@@ -61,8 +51,8 @@ def step(page: Page, key: str):
     return page.locator(f'#guide-steps li[data-step="{key}"]')
 
 
-def test_a_fresh_rig_is_guided_to_its_first_capture_in_one_click(page: Page, fresh):
-    guide = open_guide(page, fresh.base)
+def test_a_fresh_rig_is_guided_to_its_first_capture_in_one_click(page: Page, own_server):
+    guide = open_guide(page, own_server.base)
     expect(guide).to_have_attribute("data-next", "capture")
     expect(step(page, "capture")).to_contain_text("no complete capture")
     expect(step(page, "calibrate")).to_have_attribute("data-state", "todo")
@@ -73,7 +63,7 @@ def test_a_fresh_rig_is_guided_to_its_first_capture_in_one_click(page: Page, fre
     assert started.value.status == 202
     expect(page.locator("#panel-capture")).to_be_visible()  # its progress is in view
     expect(page.locator("#capture-state")).to_have_text("succeeded", timeout=120_000)
-    capture_id = call(fresh.base, "GET", f"/jobs/{started.value.json()['job_id']}")["result"]["capture_id"]
+    capture_id = call(own_server.base, "GET", f"/jobs/{started.value.json()['job_id']}")["result"]["capture_id"]
     page.locator("#tab-rig").click()
     expect(step(page, "capture")).to_have_attribute("data-state", "done", timeout=TIMEOUT_MS)
     expect(step(page, "capture")).to_contain_text(f"capture {capture_id} · 41 frames")
@@ -81,27 +71,27 @@ def test_a_fresh_rig_is_guided_to_its_first_capture_in_one_click(page: Page, fre
     expect(step(page, "calibrate").locator("button")).to_have_text(f"Calibrate capture {capture_id}")
 
 
-def test_a_newer_cancelled_capture_is_not_the_one_offered(page: Page, fresh):
-    wait_idle(fresh.base)
-    complete = max(c["id"] for c in call(fresh.base, "GET", "/captures") if c["status"] == "complete")
-    job_id = call(fresh.base, "POST", f"/rigs/{RIG}/capture-sequences", {"plan": "paper"})["job_id"]
-    poll_until(lambda: call(fresh.base, "GET", f"/jobs/{job_id}"), lambda job: (job["result"] or {}).get("frames"),
+def test_a_newer_cancelled_capture_is_not_the_one_offered(page: Page, own_server):
+    wait_idle(own_server.base)
+    complete = max(c["id"] for c in call(own_server.base, "GET", "/captures") if c["status"] == "complete")
+    job_id = call(own_server.base, "POST", f"/rigs/{RIG}/capture-sequences", {"plan": "paper"})["job_id"]
+    poll_until(lambda: call(own_server.base, "GET", f"/jobs/{job_id}"), lambda job: (job["result"] or {}).get("frames"),
                timeout_s=60.0, what=f"capture job {job_id} storing a frame")
-    call(fresh.base, "POST", f"/jobs/{job_id}/cancel")
-    open_guide(page, fresh.base)
+    call(own_server.base, "POST", f"/jobs/{job_id}/cancel")
+    open_guide(page, own_server.base)
     expect(step(page, "capture")).to_contain_text(f"capture {complete} ·")
     expect(step(page, "capture")).to_contain_text("cancelled: not usable")
     expect(step(page, "calibrate").locator("button")).to_have_text(f"Calibrate capture {complete}")
 
 
-def test_calibrate_then_validate_then_activate_with_its_expiry(page: Page, fresh):
-    open_guide(page, fresh.base)
+def test_calibrate_then_validate_then_activate_with_its_expiry(page: Page, own_server):
+    open_guide(page, own_server.base)
     with page.expect_response(lambda r: r.url.endswith("/calibrations")) as started:
         step(page, "calibrate").locator("button").click()
     assert started.value.status == 202
     expect(page.locator("#panel-calibration")).to_be_visible()
     expect(page.locator("#cal-state")).to_have_attribute("data-state", "succeeded", timeout=CALIBRATION_TIMEOUT_MS)
-    job = call(fresh.base, "GET", f"/jobs/{started.value.json()['job_id']}")
+    job = call(own_server.base, "GET", f"/jobs/{started.value.json()['job_id']}")
     set_id = job["result"]["coefficient_set_id"]
     page.locator("#tab-rig").click()
     expect(step(page, "calibrate")).to_have_attribute("data-state", "done", timeout=TIMEOUT_MS)
@@ -120,21 +110,21 @@ def test_calibrate_then_validate_then_activate_with_its_expiry(page: Page, fresh
     expect(step(page, "profile")).to_contain_text("no active profile")
 
     # A small batch through the API (the guide's button would run the form's 50 clicks): the guide judges what is stored.
-    wait_idle(fresh.base)
-    batch = call(fresh.base, "POST", f"/rigs/{RIG}/single-shot-batch",
+    wait_idle(own_server.base)
+    batch = call(own_server.base, "POST", f"/rigs/{RIG}/single-shot-batch",
                  {"coefficient_set_id": set_id, "models": ["full"], "trials": 3})
     deadline = time.monotonic() + 180
-    while (job := call(fresh.base, "GET", f"/jobs/{batch['job_id']}"))["state"] not in ("succeeded", "failed"):
+    while (job := call(own_server.base, "GET", f"/jobs/{batch['job_id']}"))["state"] not in ("succeeded", "failed"):
         assert time.monotonic() < deadline, job
         time.sleep(0.2)
     assert job["state"] == "succeeded", job
-    stats = call(fresh.base, "GET", f"/validation-runs/{job['result']['run_id']}")["summary"]["full"]
+    stats = call(own_server.base, "GET", f"/validation-runs/{job['result']['run_id']}")["summary"]["full"]
     passed = stats["max_um"] <= 0.25 and stats["within_0p2_share"] >= 0.82  # paper 000 §5.2 (docs/targets.md)
     expect(step(page, "validate")).to_contain_text(f"batch run {job['result']['run_id']}, model full: "
                                                    + ("PASS" if passed else "FAIL"), timeout=TIMEOUT_MS)
     expect(step(page, "validate")).to_have_attribute("data-state", "done" if passed else "next")
 
-    profile = call(fresh.base, "PUT", f"/rigs/{RIG}/profile", {"coefficient_set_id": set_id, "activated_by": "TS"})
+    profile = call(own_server.base, "PUT", f"/rigs/{RIG}/profile", {"coefficient_set_id": set_id, "activated_by": "TS"})
     expires = profile["active"]["expires_at"][:10]
     expect(step(page, "profile")).to_contain_text(f"set {set_id} active, by TS · expires {expires}",
                                                   timeout=TIMEOUT_MS)

@@ -10,10 +10,9 @@ import re
 import time
 import urllib.request
 
-import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import ServerProcess
+from tests.browser.conftest import own_server_fixtures
 
 RIG = "virtual"
 TIMEOUT_MS = 10_000
@@ -25,16 +24,7 @@ THUMBS_OK_JS = """() => {
 }"""
 
 
-@pytest.fixture(scope="module")
-def restartable(tmp_path_factory):
-    process = ServerProcess(tmp_path_factory.mktemp("recovery-data")).start()
-    yield process
-    process.stop()
-
-
-@pytest.fixture(scope="module")
-def browser_context_args(restartable):
-    return {"base_url": restartable.base}
+own_server, browser_context_args = own_server_fixtures("recovery-data")
 
 
 def call(base: str, method: str, path: str, body: dict | None = None) -> dict:
@@ -53,17 +43,17 @@ def wait_for(base: str, job_id: str, done, timeout_s: float = 60.0) -> dict:
     return job
 
 
-def test_the_page_recovers_by_itself_after_a_restart(page: Page, restartable):
-    created = call(restartable.base, "POST", f"/rigs/{RIG}/capture-sequences",
+def test_the_page_recovers_by_itself_after_a_restart(page: Page, own_server):
+    created = call(own_server.base, "POST", f"/rigs/{RIG}/capture-sequences",
                    {"plan": "serpentine", "columns": 2, "rows": 1})
-    capture_id = wait_for(restartable.base, created["job_id"], lambda j: j["state"] == "succeeded")["result"]["capture_id"]
+    capture_id = wait_for(own_server.base, created["job_id"], lambda j: j["state"] == "succeeded")["result"]["capture_id"]
     page.set_viewport_size({"width": 1366, "height": 768})
     page.goto("/")
     page.locator("#tab-capture").click()
     open_capture = page.locator(f'#capture-list tr[data-id="{capture_id}"] button')
     expect(open_capture).to_be_visible(timeout=TIMEOUT_MS)
 
-    restartable.stop()
+    own_server.stop()
     health = page.locator("#app-health")
     expect(health).to_have_attribute("data-state", "offline", timeout=TIMEOUT_MS)
     expect(health).to_contain_text("server unreachable")
@@ -76,7 +66,7 @@ def test_the_page_recovers_by_itself_after_a_restart(page: Page, restartable):
     expect(message.locator(".text")).to_contain_text("The server cannot be reached")
     expect(message.locator(".code")).to_have_text("(network)")  # the technical detail, one click away
 
-    restartable.start()
+    own_server.start()
     # Nothing is clicked: the page finds the server again and repairs what the outage broke.
     expect(health).to_have_attribute("data-state", "ok", timeout=RECOVERY_MS)
     expect(message).to_be_hidden()
@@ -87,7 +77,7 @@ def test_the_page_recovers_by_itself_after_a_restart(page: Page, restartable):
     page.wait_for_function("document.querySelector('#live-view').naturalWidth === 1200", timeout=TIMEOUT_MS)
 
 
-def test_a_capture_running_when_the_server_dies_is_labelled_interrupted(page: Page, restartable):
+def test_a_capture_running_when_the_server_dies_is_labelled_interrupted(page: Page, own_server):
     page.set_viewport_size({"width": 1366, "height": 768})
     page.goto("/")
     expect(page.locator("#app-health")).to_have_attribute("data-state", "ok", timeout=TIMEOUT_MS)
@@ -98,15 +88,15 @@ def test_a_capture_running_when_the_server_dies_is_labelled_interrupted(page: Pa
     job_id = started.value.json()["job_id"]
     page.wait_for_function("Number(document.querySelector('#capture-frames').dataset.frames) >= 2",
                            timeout=60_000)
-    restartable.stop(kill=True)  # a crash: no teardown runs
+    own_server.stop(kill=True)  # a crash: no teardown runs
     expect(page.locator("#app-health")).to_have_attribute("data-state", "offline", timeout=TIMEOUT_MS)
 
-    restartable.start()
+    own_server.start()
     expect(page.locator("#app-health")).to_have_attribute("data-state", "ok", timeout=RECOVERY_MS)
     # The progress stream reconnects by itself and reads the job's end, as the new server recorded it.
     expect(page.locator("#capture-state")).to_have_text("interrupted", timeout=RECOVERY_MS)
     expect(page.locator("#capture-job-message")).to_contain_text("server stopped")
-    job = call(restartable.base, "GET", f"/jobs/{job_id}")
+    job = call(own_server.base, "GET", f"/jobs/{job_id}")
     capture_id = job["result"]["capture_id"]
     row = page.locator(f'#capture-list tr[data-id="{capture_id}"]')
     expect(row).to_have_attribute("data-outcome", "interrupted", timeout=TIMEOUT_MS)
