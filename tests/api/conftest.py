@@ -1,11 +1,14 @@
 """A session-wide server with one real calibration, shared by the profile, export and report tests (the
-capture and fit take ~40 s alone, minutes on a loaded machine: they run once)."""
+capture and fit take ~40 s alone, minutes on a loaded machine: they run once); a server of a module's own; the
+sweep of paper 001's Table 4 rig."""
 
 import httpx
 import pytest
 
 from rigcal.config import Settings
+from rigcal.devices.simulated.gauge import VirtualGaugeRig, gauge_truth_from_angles, simulate_sweep, sweep_to_csv
 from tests.conftest import LiveServer, wait_for_job
+from tests.helpers_sweeps import TRUE_DEG
 
 
 @pytest.fixture(scope="session")
@@ -46,3 +49,24 @@ def validated(calibrated):
                 "coefficient_set_id": set_id, "model": "full", "axis": "x", "targets": 3, "runs": 2,
                 "span_um": 3000, "overrun_um": 100, "seed": 1})}
     return runs
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """(server, client): a server of the requesting module's own, shared by its tests that need no fresh database."""
+    server = LiveServer(Settings(data_dir=tmp_path_factory.mktemp("live") / "data")).start()
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        yield server, client
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def truth():
+    """The gauge rig of paper 001's Table 4, cases 2–4 (angles TRUE_DEG)."""
+    return gauge_truth_from_angles(**TRUE_DEG)
+
+
+@pytest.fixture(scope="module")
+def csv_text(truth) -> str:
+    """A seeded sweep of that rig (25 points per axis) as CSV."""
+    return sweep_to_csv(simulate_sweep(rig=VirtualGaugeRig(truth=truth, seed=7)))
