@@ -5,8 +5,8 @@ import numpy as np
 
 from rigcal.calibration.errors import CalibrationDataError
 from rigcal.calibration.grid.coarse_map import CoarseMap, fit_camera_map, select_seed_pairs
+from rigcal.calibration.grid.keypoint_registration import register_pair
 from rigcal.calibration.grid.registration import reduce_frame, register_seed
-from rigcal.calibration.grid.sift import register_pair
 from rigcal.calibration.grid.threads import map_ordered
 from rigcal.calibration.jsonable import to_jsonable
 
