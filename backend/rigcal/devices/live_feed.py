@@ -23,8 +23,8 @@ from rigcal.devices.errors import DeviceError
 from rigcal.errors import RigCalError
 
 RECENT_FRAMES = 4  # kept for viewers still fetching a frame announced a moment ago
-# Huffman coding only (a noisy camera frame gains nothing from LZ77 matching) and one fixed row filter
-# (choosing a filter per row doubled the encoding time for no smaller file): docs/bench-viewers.md.
+# Huffman coding only (a noisy camera frame gains nothing from LZ77 matching) and one fixed row filter:
+# choosing a filter per row took twice the time for a file 12 % smaller (docs/bench-viewers.md).
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
               cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
 
