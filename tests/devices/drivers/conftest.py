@@ -54,6 +54,23 @@ class StageCase:
         return bytes(self.emulator.received)
 
 
+class CallingClock(SimClock):
+    """A simulated clock that calls `on_time` once, from inside the waiting driver's sleep, at `at_s`
+    (a halt from another client, a controller restart: in the middle of a wait, deterministically)."""
+
+    def __init__(self, *, at_s: float) -> None:
+        super().__init__()
+        self.at_s = at_s
+        self.on_time = None
+
+    def sleep_s(self, seconds: float) -> None:
+        """Advance the clock; the first sleep that reaches `at_s` runs the action."""
+        super().sleep_s(seconds)
+        if self.on_time is not None and self.now_s() >= self.at_s:
+            action, self.on_time = self.on_time, None
+            action()
+
+
 def make_emulator(*, driver: str, clock: SimClock, **kwargs):
     """Return a stage emulator of a driver with its default settings."""
     return {"asi": AsiEmulator, "prior": PriorEmulator, "zaber": ZaberEmulator}[driver](clock=clock, **kwargs)

@@ -3,29 +3,13 @@ failed on the line (`may_have_moved` says whether the stage could have left)."""
 
 import pytest
 
-from rigcal.devices.clock import SimClock
 from rigcal.devices.errors import DeviceError, MoveInterrupted
 from rigcal.devices.simulated.emulators.base import Fault
-from tests.devices.drivers.conftest import DRIVERS, build_case
-
-
-class HaltingClock(SimClock):
-    """A simulated clock that calls `on_time` once, from inside the waiting driver's sleep, at `at_s`."""
-
-    def __init__(self, *, at_s: float) -> None:
-        super().__init__()
-        self.at_s = at_s
-        self.on_time = None
-
-    def sleep_s(self, seconds: float) -> None:
-        super().sleep_s(seconds)
-        if self.on_time is not None and self.now_s() >= self.at_s:
-            action, self.on_time = self.on_time, None
-            action()
+from tests.devices.drivers.conftest import DRIVERS, CallingClock, build_case
 
 
 def _halted_case(request, driver: str):
-    clock = HaltingClock(at_s=0.3)
+    clock = CallingClock(at_s=0.3)
     case = build_case(kind=f"{driver}-emu", request=request, clock=clock)
     clock.on_time = case.stage.halt  # a halt from "another client", in the middle of the wait
     return case

@@ -10,7 +10,7 @@ from rigcal.devices.errors import DeviceError, DeviceStateError
 from rigcal.devices.interfaces import Position
 from rigcal.devices.simulated.emulators.base import Fault
 from rigcal.devices.simulated.emulators.serve import serve_emulator
-from tests.devices.drivers.conftest import DRIVERS, LIMITS, build_case, driver_config, make_emulator
+from tests.devices.drivers.conftest import DRIVERS, LIMITS, CallingClock, build_case, driver_config, make_emulator
 
 POSITION_QUERY = {"asi": "W X Y", "prior": "PX", "zaber": "/1 1 get pos"}
 UNKNOWN_TEXT = {"asi": ":N-1 (unknown command)", "prior": "E,5", "zaber": "BADCOMMAND"}
@@ -134,6 +134,24 @@ def test_a_restart_while_the_line_was_out_is_found_by_the_read_after_reconnect(r
     case.emulator.reconnect()
     case.stage.reconnect()
     case.stage.position()  # what the reconnect service reads back
+    assert "origin is lost" in (case.stage.snapshot().homing_required or "")
+
+
+@pytest.mark.parametrize("driver", DRIVERS)
+def test_a_restart_in_the_middle_of_a_move_ends_it_unreached_or_faulted_and_needing_homing(request, driver):
+    clock = CallingClock(at_s=1e9)
+    case = build_case(kind=f"{driver}-emu", request=request, clock=clock)
+    case.stage.move_abs(x_um=1000.0, y_um=500.0)
+    clock.at_s, clock.on_time = clock.now_s() + 0.3, case.emulator.power_cycle
+    try:
+        outcome = case.stage.move_abs(x_um=4000.0, y_um=0.0, must_reach=False)
+    except DeviceError:
+        # Prior: the restarted controller never answers the move's R; the wait's reply timeout faults it.
+        assert driver == "prior" and "end of move" in (case.stage.fault or "")
+        case.stage.reconnect()
+        case.stage.position()
+    else:
+        assert outcome is not None and not outcome.reached
     assert "origin is lost" in (case.stage.snapshot().homing_required or "")
 
 

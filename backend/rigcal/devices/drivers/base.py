@@ -195,9 +195,10 @@ def origin_loss(*, here: Position, previous: Position | None, target: Position |
                 tolerance_um: float) -> str | None:
     """Return why a reading shows a lost origin, or None: every axis at exactly 0 with no reason to be there.
 
-    A controller that restarts (power cycle, reset) counts from 0 wherever the stage stands, and none of the
-    three protocols reports that it restarted (docs/devices.md, "Power cycle"). So a reading of exactly 0 on
-    every axis, when the reading before was elsewhere and no move was sent toward 0, is a lost origin.
+    A controller that restarts (power cycle, reset) counts from 0 wherever the stage stands, and neither the
+    MS-2000 nor the ProScan says that it restarted (docs/devices.md, "Power cycle"; Zaber does, with a flag).
+    So a reading of exactly 0 on every axis, when the reading before was elsewhere and no move was sent
+    toward 0, is a lost origin.
     """
     values = [v for v in (here.x_um, here.y_um, here.z_um) if v is not None]
     if previous is None or any(v != 0.0 for v in values) or previous.distance_um(here) <= tolerance_um:
