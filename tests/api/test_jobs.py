@@ -83,6 +83,8 @@ def test_plan_outside_the_limits_is_422_naming_the_first_position_and_nothing_ru
 def test_unknown_job_is_404(client):
     assert client.get("/api/v1/jobs/not-a-job").status_code == 404
     assert client.post("/api/v1/jobs/not-a-job/cancel").status_code == 404
+    events = client.get("/api/v1/jobs/not-a-job/events")
+    assert events.status_code == 404 and events.json()["error"]["field"] == "job_id", events.text
 
 
 def test_jobs_left_running_are_interrupted_at_start_up_and_their_frames_kept(settings):

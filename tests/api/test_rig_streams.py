@@ -140,17 +140,20 @@ def test_fifty_progress_listeners_read_nothing_from_the_database(server):
                     read_events(resp, until="end", seen=mine["seen"], first=mine["first"])
 
             threads = [threading.Thread(target=listen, args=(s,), daemon=True) for s in streams]
+            connecting = len(statements)
             for t in threads:
                 t.start()
             assert all(s["first"].wait(20) for s in streams), "every listener got the current state"
             time.sleep(0.2)  # the 50 first reads settle
             before = len(statements)
+            job_reads = [sql for sql in statements[connecting:before] if "FROM jobs" in sql]
             time.sleep(1.0)  # polling listeners would read ~500 times here
             during = len(statements) - before
         for t in threads:
             t.join(30)
         job = wait_for_job(client, job_id)
     assert during <= 2, f"{during} SQL statements while 50 listeners waited: {statements[before:before + 4]}"
+    assert len(job_reads) == 50, f"{len(job_reads)} reads of the job for 50 listeners connecting (one each)"
     assert job["state"] == "succeeded"
     for s in streams:
         names = [name for name, _ in s["seen"]]

@@ -1,6 +1,5 @@
 """Jobs: state, progress stream (SSE), cancel."""
 
-import asyncio
 import json
 import weakref
 
@@ -32,8 +31,9 @@ def create_job_cancel(job_id: str, state: AppState = Depends(get_state)) -> JobR
 @router.get("/{job_id}/events", responses={200: {"content": {"text/event-stream": {}}}, **ERRORS})
 async def read_job_events(job_id: str, state: AppState = Depends(get_state)) -> EventSourceResponse:
     """Server-sent events: one `progress` event per stored change, then `end` once the job is finished."""
-    await asyncio.to_thread(state.runner.get, job_id=job_id)  # 404 before the stream starts
-    return EventSourceResponse(_job_events(state, job_id), ping=15,
+    jobs = follow_job(runner=state.runner, job_id=job_id)
+    first = await anext(jobs)  # subscribes, then reads the job once: 404 before the stream starts
+    return EventSourceResponse(_job_events(first, jobs), ping=15,
                                headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"})
 
 
@@ -48,9 +48,15 @@ def _encode(job) -> str:
     return body
 
 
-async def _job_events(state: AppState, job_id: str):
-    async for job in follow_job(runner=state.runner, job_id=job_id):
-        body = _encode(job)
-        yield {"event": "progress", "data": body}
-        if JobState(job.state) in TERMINAL:
-            yield {"event": "end", "data": body}
+async def _job_events(first, jobs):
+    job = first
+    try:
+        while True:
+            body = _encode(job)
+            yield {"event": "progress", "data": body}
+            if JobState(job.state) in TERMINAL:
+                yield {"event": "end", "data": body}
+                return
+            job = await anext(jobs)
+    finally:
+        await jobs.aclose()  # leaves the bus topic at once
