@@ -2,6 +2,7 @@
 
 import pytest
 
+from rigcal.errors import ValidationError
 from rigcal.formats.correction_tables import axis_positions, format_tables, parse_tables
 
 STAGE = {"scale_xp": 0.001, "scale_xm": -0.002, "scale_yp": 0.0, "scale_ym": 0.0005, "backlash_x_um": 2.0,
@@ -37,8 +38,10 @@ def test_forward_then_reverse_is_the_identity():
 
 
 def test_bad_ranges_and_spacings():
-    with pytest.raises(ValueError, match="> 0"):
-        axis_positions(min_um=0, max_um=10, spacing_um=0)
-    with pytest.raises(ValueError, match="at most"):
-        axis_positions(min_um=0, max_um=1e9, spacing_um=1)
+    for kwargs, words, field in (({"min_um": 0, "max_um": 10, "spacing_um": 0}, "> 0", "spacing_um"),
+                                 ({"min_um": 0, "max_um": 1e9, "spacing_um": 1}, "at most", "spacing_um"),
+                                 ({"min_um": 5, "max_um": 5, "spacing_um": 1}, "is empty", "min_um")):
+        with pytest.raises(ValidationError, match=words) as info:
+            axis_positions(**kwargs)
+        assert info.value.field == field
     assert list(axis_positions(min_um=-5, max_um=12, spacing_um=5)) == [-5, 0, 5, 10, 12]

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from rigcal.formats.errors import FormatError
 from rigcal.formats.micromanager import format_block, parse_block, pixel_affine, pixel_size_um
 
 NO_STAGE_ERRORS = {"scale_xp": 0.0, "scale_xm": 0.0, "scale_yp": 0.0, "scale_ym": 0.0, "squareness_rad": 0.0}
@@ -46,8 +47,9 @@ def test_squareness_by_hand():
 
 
 def test_a_short_affine_line_is_named():
-    with pytest.raises(ValueError, match="line 2: PixelSizeAffine needs 6 numbers"):
+    with pytest.raises(FormatError, match="line 2: PixelSizeAffine needs 6 numbers") as info:
         parse_block(text="# x\nPixelSizeAffine,R,1,0,0\n")
+    assert (info.value.line, info.value.field) == (2, "PixelSizeAffine")
 
 
 def test_round_trip_of_random_maps():

@@ -13,18 +13,24 @@ import io
 
 import numpy as np
 
+from rigcal.errors import ValidationError
+
 MAX_ROWS_PER_AXIS = 10001
 
 
 def axis_positions(*, min_um: float, max_um: float, spacing_um: float) -> np.ndarray:
-    """Return the table positions: multiples of the spacing within [min, max], both ends included."""
+    """Return the table positions: multiples of the spacing within [min, max], both ends included.
+
+    Raises ValidationError naming the field: a spacing that is not positive or gives too many rows, an empty range.
+    """
     if not spacing_um > 0:
-        raise ValueError("spacing_um must be > 0")
+        raise ValidationError("spacing_um must be > 0", field="spacing_um")
     if not max_um > min_um:
-        raise ValueError(f"the range [{min_um}, {max_um}] µm is empty")
+        raise ValidationError(f"the range [{min_um}, {max_um}] µm is empty", field="min_um")
     first, last = np.ceil(min_um / spacing_um), np.floor(max_um / spacing_um)
     if last - first + 1 > MAX_ROWS_PER_AXIS:
-        raise ValueError(f"{int(last - first + 1)} rows per axis at {spacing_um} µm; at most {MAX_ROWS_PER_AXIS}")
+        raise ValidationError(f"{int(last - first + 1)} rows per axis at {spacing_um} µm; at most "
+                              f"{MAX_ROWS_PER_AXIS}", field="spacing_um")
     inner = np.arange(first, last + 1) * spacing_um
     return np.unique(np.concatenate([[min_um], inner, [max_um]]))
 

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from rigcal.formats.errors import FormatError
+
 
 def stage_command_matrix(*, scale_xp: float, scale_xm: float, scale_yp: float, scale_ym: float,
                          squareness_rad: float) -> np.ndarray:
@@ -60,6 +62,7 @@ def parse_block(*, text: str) -> dict:
             out.setdefault(parts[1], {})["pixel_size_um"] = float(parts[2])
         elif parts[0] == "PixelSizeAffine":
             if len(parts) != 8:
-                raise ValueError(f"line {number}: PixelSizeAffine needs 6 numbers, got {len(parts) - 2}")
+                raise FormatError(f"line {number}: PixelSizeAffine needs 6 numbers, got {len(parts) - 2}", line=number,
+                                  field="PixelSizeAffine")
             out.setdefault(parts[1], {})["affine"] = [float(v) for v in parts[2:]]
     return out

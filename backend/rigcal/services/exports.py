@@ -67,11 +67,8 @@ def _tables(data: dict, *, rig, spacing_um: float, min_um: float | None, max_um:
     else:
         raise ValidationError(f"coefficient set {data['id']}'s rig is not configured here: give min_um and max_um",
                               field="min_um")
-    try:
-        return correction_tables.format_tables(stage=stage, ranges_um=ranges, spacing_um=spacing_um,
-                                                header=_header(data) + [f"spacing {spacing_um!r} µm"])
-    except ValueError as exc:
-        raise ValidationError(str(exc), field="spacing_um") from None
+    return correction_tables.format_tables(stage=stage, ranges_um=ranges, spacing_um=spacing_um,
+                                           header=_header(data) + [f"spacing {spacing_um!r} µm"])
 
 
 def export_set(*, sessions, rigs, coefficient_set_id: int, fmt: str, spacing_um: float = 100.0,

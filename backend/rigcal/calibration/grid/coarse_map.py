@@ -87,7 +87,7 @@ def _rotation(theta: float) -> np.ndarray:
 
 def fit_camera_map(*, shifts: dict[tuple[int, int], np.ndarray], positions_um: np.ndarray,
                    nominal_um_per_px: float) -> CoarseMap:
-    """Return the (F, θ) most seeds agree with, and J0 fitted over those seeds; ValueError if undetermined."""
+    """Return the (F, θ) most seeds agree with, and J0 fitted over those seeds; CalibrationDataError if undetermined."""
     keys = sorted(shifts)
     if not keys:
         raise CalibrationDataError("no seed pair registered")

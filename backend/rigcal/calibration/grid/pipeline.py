@@ -141,7 +141,7 @@ def calibrate_grid(*, images: FrameSource, positions_um: np.ndarray, nominal_um_
 
     Raises
     ------
-    ValueError
+    CalibrationDataError
         No two frames overlap at the nominal scale, the coarse camera map cannot be found, or the registered
         pairs cannot determine the camera map (the message names the pairs and why).
     """

@@ -170,7 +170,7 @@ def analyze_sweep(*, axis, encoder_um, readings_um, threshold_deg: float = 0.1, 
     Raises
     ------
     CalibrationInputError
-        A ValueError naming the field: bad shapes or labels, a threshold outside (0°, 90°), an unknown method,
+        Naming the input in `field`: bad shapes or labels, a threshold outside (0°, 90°), an unknown method,
         a bootstrap count over its limit, an axis with too few points or rows that move another encoder, or
         two fitted lines that are parallel.
     """

@@ -88,7 +88,7 @@ def summarise_cumulative(*, class_k, travel_um, error_dx_um, error_dy_um) -> Cum
 
     Raises
     ------
-    ValueError
+    CalibrationInputError
         The four inputs differ in length or are empty.
     """
     k, t = np.asarray(class_k, dtype=int), np.asarray(travel_um, dtype=float)

@@ -91,7 +91,7 @@ def evaluate_iso230(*, targets_um, deviations_up_um, deviations_down_um) -> Iso2
 
     Raises
     ------
-    ValueError
+    CalibrationInputError
         A table that is not (targets, ≥ 2 runs), tables of different shapes, non-finite deviations, or fewer
         than 2 targets or a target count that differs from the tables' rows.
     """

@@ -45,7 +45,7 @@ def summarise_residuals(*, dx_um, dy_um) -> SingleShotStats:
 
     Raises
     ------
-    ValueError
+    CalibrationInputError
         dx_um and dy_um differ in length.
     """
     dx, dy = np.asarray(dx_um, dtype=float).ravel(), np.asarray(dy_um, dtype=float).ravel()
