@@ -11,7 +11,7 @@ import json
 import math
 import zipfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import partial
 from pathlib import Path, PurePosixPath
 from typing import BinaryIO, NamedTuple
@@ -45,17 +45,16 @@ from rigcal.formats.fiji import FIJI_FILES, find_tile_configuration, parse_tile_
 from rigcal.formats.image_headers import ImageHeader
 from rigcal.formats.text_cells import MAX_ABS_VALUE
 
-__all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "BundleLimits", "BundleTooLargeError", "ExportFrame",
-           "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip",
+__all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "FRAME_ENTRY_FIELDS", "BundleLimits", "BundleTooLargeError",
+           "ExportFrame", "FrameEntry", "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip",
            "write_bundle_zip"]
 
 
 @dataclass(frozen=True, eq=False)
-class ParsedFrame:
-    """One frame of a bundle: its stage position in µm and its image, decoded on demand (grayscale, read-only).
+class FrameEntry:
+    """A frame as a bundle lists it: its file, stage positions (µm), image size (px) and bit depth.
 
-    Small bundles keep their decoded images; larger ones are decoded again from the bundle on each access, so
-    that a bundle never holds more than `keep_decoded_bytes` of pixels (docs/capture-bundle.md)."""
+    A parsed frame adds its image, a stored one (api/schemas: CaptureFrameRead) the hash it is stored under."""
 
     index: int
     file_name: str
@@ -67,6 +66,22 @@ class ParsedFrame:
     width_px: int
     height_px: int
     bit_depth: int
+
+    def to_record(self, *, sha256: str) -> dict:
+        """Return the entry as the values of a stored frame whose image is stored under sha256."""
+        return {"sha256": sha256, **{name: getattr(self, name) for name in FRAME_ENTRY_FIELDS}}
+
+
+FRAME_ENTRY_FIELDS = tuple(f.name for f in fields(FrameEntry))
+
+
+@dataclass(frozen=True, eq=False)
+class ParsedFrame(FrameEntry):
+    """One frame of a bundle: its entry and its image, decoded on demand (grayscale, read-only).
+
+    Small bundles keep their decoded images; larger ones are decoded again from the bundle on each access, so
+    that a bundle never holds more than `keep_decoded_bytes` of pixels (docs/capture-bundle.md)."""
+
     load: Callable[[], np.ndarray] = field(repr=False)
     kept: np.ndarray | None = field(default=None, repr=False)
 

@@ -38,10 +38,7 @@ def store_parsed_bundle(*, sessions: sessionmaker[Session], frames: FrameStore, 
     """Write every frame to the frame store, then the capture and all frame rows in one transaction."""
     rows = []
     for frame in parsed.frames:  # one decoded frame at a time
-        rows.append({"index": frame.index, "sha256": frames.put_image(image=frame.image),
-                     "file_name": frame.file_name, "width_px": frame.width_px, "height_px": frame.height_px,
-                     "bit_depth": frame.bit_depth, "x_um": frame.x_um, "y_um": frame.y_um, "z_um": frame.z_um,
-                     "x_meas_um": frame.x_meas_um, "y_meas_um": frame.y_meas_um})
+        rows.append(frame.to_record(sha256=frames.put_image(image=frame.image)))
     capture = captures_repo.create_capture_with_frames(
         sessions=sessions, kind=parsed.meta["kind"], source="import",
         meta={**parsed.meta, "import": {**provenance, "positions_file": parsed.positions_file,
@@ -79,9 +76,8 @@ def list_captures(*, sessions: sessionmaker[Session]) -> list[dict]:
 def read_capture(*, sessions: sessionmaker[Session], capture_id: int) -> dict:
     """One capture: its meta and every frame's name, hash, positions, size and bit depth."""
     capture = captures_repo.get_capture(sessions=sessions, capture_id=capture_id)
-    frame_rows = [{"index": f.index, "file_name": f.file_name, "sha256": f.sha256, "x_um": f.x_um, "y_um": f.y_um,
-                   "z_um": f.z_um, "x_meas_um": f.x_meas_um, "y_meas_um": f.y_meas_um, "width_px": f.width_px,
-                   "height_px": f.height_px, "bit_depth": f.bit_depth} for f in capture.frames]
+    frame_rows = [{"sha256": f.sha256, **{name: getattr(f, name) for name in bundles.FRAME_ENTRY_FIELDS}}
+                  for f in capture.frames]
     return {**_summary(capture=capture, frames=len(frame_rows)), "job_id": capture.job_id, "meta": capture.meta,
             "frames": frame_rows}
 

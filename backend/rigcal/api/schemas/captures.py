@@ -4,8 +4,10 @@ from datetime import datetime
 from typing import Any
 
 from pydantic import BaseModel
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 
 from rigcal.api.schemas.jobs import JobOutcomeRead
+from rigcal.formats.bundles import FrameEntry
 
 
 class CaptureCreatedRead(BaseModel):
@@ -24,18 +26,11 @@ class CaptureListItemRead(JobOutcomeRead):
     job_id: str | None = None
 
 
-class CaptureFrameRead(BaseModel):
-    index: int
-    file_name: str
+@pydantic_dataclass(frozen=True)
+class CaptureFrameRead(FrameEntry):
+    """A stored frame: as its bundle listed it (the formats' one type of it), and the hash of its stored image."""
+
     sha256: str
-    x_um: float
-    y_um: float
-    z_um: float | None
-    x_meas_um: float | None
-    y_meas_um: float | None
-    width_px: int
-    height_px: int
-    bit_depth: int
 
 
 class CaptureRead(BaseModel):
