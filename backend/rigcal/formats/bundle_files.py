@@ -49,7 +49,7 @@ def check_relative_path(*, name: str, what: str, file: str, line: int | None = N
     if (not name or "\x00" in name or "\\" in name or name.startswith("/") or re.match(r"[A-Za-z]:", name)
             or ".." in name.split("/")):
         raise FormatError(f"{what} {name!r} is not a relative path inside the bundle (absolute paths, "
-                              f"'..', backslashes and drive letters are refused)", file=file, line=line, field=field)
+                          f"'..', backslashes and drive letters are refused)", file=file, line=line, field=field)
     parts = [part for part in name.split("/") if part not in ("", ".")]
     if not parts:
         raise FormatError(f"{what} {name!r} names no file", file=file, line=line, field=field)
@@ -132,7 +132,7 @@ def open_zip(*, data: bytes | BinaryIO, filename: str, limits: BundleLimits = DE
         infos = archive.infolist()
     except _ZIP_ERRORS:
         raise FormatError(f"{filename} is not a ZIP archive; a capture bundle is a ZIP of capture.json, "
-                              f"manifest.csv and the frames", file=filename, field="file") from None
+                          f"manifest.csv and the frames", file=filename, field="file") from None
     if len(infos) > limits.max_files:
         raise BundleTooLargeError(f"{filename} holds {len(infos)} entries; the limit is {limits.max_files}",
                                   file=filename, field="file")

@@ -69,17 +69,17 @@ def _parse_finite_float(text: str) -> float:
 def _load_json(*, text: str) -> dict:
     if (depth := json_depth(text.encode())) > MAX_JSON_DEPTH:
         raise FormatError(f"capture.json nests {depth} levels deep; the limit is {MAX_JSON_DEPTH}",
-                              file=CAPTURE_FILE)
+                          file=CAPTURE_FILE)
     try:
         raw = json.loads(text, object_pairs_hook=_object_hook, parse_constant=_refuse_constant,
                          parse_float=_parse_finite_float)
     except _DuplicateKey as exc:
         key = exc.args[0]
         raise FormatError(f"capture.json gives {key!r} twice", file=CAPTURE_FILE, field=key,
-                              line=_line_of_key(text, key)) from None
+                          line=_line_of_key(text, key)) from None
     except json.JSONDecodeError as exc:
         raise FormatError(f"capture.json is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})",
-                              file=CAPTURE_FILE, line=exc.lineno) from None
+                          file=CAPTURE_FILE, line=exc.lineno) from None
     except ValueError as exc:
         raise FormatError(f"capture.json is not valid JSON: {exc}", file=CAPTURE_FILE) from None
     if not isinstance(raw, dict):
@@ -94,7 +94,7 @@ def parse_capture_json(*, data: bytes, strict: bool = True, max_frame_pixels: in
 
     def fail(key: str, message: str) -> FormatError:
         return FormatError(f"capture.json: {key} {message}", file=CAPTURE_FILE, line=_line_of_key(text, key),
-                               field=key)
+                           field=key)
 
     for key in RESERVED_KEYS:
         if key in meta:
@@ -160,22 +160,22 @@ def _check_header(*, columns: list[str]) -> None:
 def _parse_row(*, values: dict[str, str], line: int, expected_index: int) -> ManifestRow:
     if not re.fullmatch(r"\d+", values["index"]):
         raise FormatError(f"manifest.csv line {line}: index must be an integer, got {values['index']!r}",
-                              file=MANIFEST_FILE, line=line, field="index")
+                          file=MANIFEST_FILE, line=line, field="index")
     if int(values["index"]) != expected_index:
         raise FormatError(f"manifest.csv line {line}: index is {values['index']}, expected {expected_index} "
-                              f"(indices run 0, 1, 2, … in capture order)", file=MANIFEST_FILE, line=line,
-                              field="index")
+                          f"(indices run 0, 1, 2, … in capture order)", file=MANIFEST_FILE, line=line,
+                          field="index")
     file = check_relative_path(name=values["file"], what="file", file=MANIFEST_FILE, line=line, field="file")
     numbers: dict[str, Any] = {}  # float, or None for an empty optional column
     for column in ("x_um", "y_um", *OPTIONAL_COLUMNS):
         text = values.get(column, "")
         if not text and column in REQUIRED_COLUMNS:
             raise FormatError(f"manifest.csv line {line}: {column} is empty", file=MANIFEST_FILE, line=line,
-                                  field=column)
+                              field=column)
         numbers[column] = parse_number(text=text, file=MANIFEST_FILE, line=line, field=column) if text else None
     if (numbers["x_meas_um"] is None) != (numbers["y_meas_um"] is None):
         raise FormatError(f"manifest.csv line {line}: give both x_meas_um and y_meas_um or neither",
-                              file=MANIFEST_FILE, line=line, field="x_meas_um")
+                          file=MANIFEST_FILE, line=line, field="x_meas_um")
     return ManifestRow(line=line, index=expected_index, file=file, **numbers)
 
 
@@ -192,7 +192,7 @@ def parse_manifest(*, data: bytes, max_rows: int) -> list[ManifestRow]:
                 continue
             if len(cells) != len(columns):
                 raise FormatError(f"manifest.csv line {line} has {len(cells)} cells; the header has "
-                                      f"{len(columns)}", file=MANIFEST_FILE, line=line)
+                                  f"{len(columns)}", file=MANIFEST_FILE, line=line)
             values = dict(zip(columns, (cell.strip() for cell in cells)))
             rows.append(_parse_row(values=values, line=line, expected_index=len(rows)))
             if len(rows) > max_rows:
@@ -200,10 +200,10 @@ def parse_manifest(*, data: bytes, max_rows: int) -> list[ManifestRow]:
                                           line=line)
     except StopIteration:
         raise FormatError("manifest.csv is empty; its header is index,file,x_um,y_um", file=MANIFEST_FILE,
-                              line=1) from None
+                          line=1) from None
     except csv.Error as exc:
         raise FormatError(f"manifest.csv line {reader.line_num}: {exc}", file=MANIFEST_FILE,
-                              line=reader.line_num) from None
+                          line=reader.line_num) from None
     if not rows:
         raise FormatError("manifest.csv lists no frames", file=MANIFEST_FILE, line=2)
     return rows

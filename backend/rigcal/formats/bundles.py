@@ -139,7 +139,7 @@ def parse_bundle_files(*, files: BundleFiles, nominal_um_per_px: float | None) -
         layout, rows_file = "rigcal", MANIFEST_FILE
         if CAPTURE_FILE not in files.names:
             raise FormatError("the bundle has no capture.json (a bundle holds capture.json, manifest.csv and "
-                                  "the frames, or a Fiji TileConfiguration.txt and its tiles)", file=CAPTURE_FILE)
+                              "the frames, or a Fiji TileConfiguration.txt and its tiles)", file=CAPTURE_FILE)
         meta = parse_capture_json(data=_read_text(files, CAPTURE_FILE), max_frame_pixels=limits.max_frame_pixels)
         meta = _merge_nominal(meta=meta, nominal_um_per_px=nominal_um_per_px, required_by=None)
         if MANIFEST_FILE not in files.names:
@@ -167,16 +167,16 @@ def _merge_nominal(*, meta: dict, nominal_um_per_px: float | None, required_by: 
         value = nominal_um_per_px
         if type(value) not in (int, float) or not math.isfinite(value) or value <= 0:
             raise FormatError(f"nominal_um_per_px must be a positive number of µm per pixel, got {value!r}",
-                                  field="nominal_um_per_px")
+                              field="nominal_um_per_px")
         declared = meta["nominal_um_per_px"]
         if declared is not None and not math.isclose(declared, value, rel_tol=1e-9):
             raise FormatError(f"the form field nominal_um_per_px={value} disagrees with capture.json's "
-                                  f"{declared}", file=CAPTURE_FILE, field="nominal_um_per_px")
+                              f"{declared}", file=CAPTURE_FILE, field="nominal_um_per_px")
         meta["nominal_um_per_px"] = float(value)
     if required_by and meta["nominal_um_per_px"] is None:
         raise FormatError(f"{required_by} gives tile positions in pixels: send the form field "
-                              f"nominal_um_per_px (µm per pixel) to convert them to µm", file=required_by,
-                              field="nominal_um_per_px")
+                          f"nominal_um_per_px (µm per pixel) to convert them to µm", file=required_by,
+                          field="nominal_um_per_px")
     return meta
 
 
@@ -185,14 +185,14 @@ def _check_names(*, files: BundleFiles, rows: list[ManifestRow], rows_file: str)
     for row in rows:
         if row.file in seen:
             raise FormatError(f"{rows_file} line {row.line}: {row.file} is already listed on line "
-                                  f"{seen[row.file]}", file=rows_file, line=row.line, field="file")
+                              f"{seen[row.file]}", file=rows_file, line=row.line, field="file")
         far = next((c for c in ("x_um", "y_um") if not abs(getattr(row, c)) <= MAX_ABS_VALUE), None)
         if far:
             raise FormatError(f"{rows_file} line {row.line}: {far} = {getattr(row, far):g} µm is beyond "
-                                  f"±{MAX_ABS_VALUE:g} µm", file=rows_file, line=row.line, field=far)
+                              f"±{MAX_ABS_VALUE:g} µm", file=rows_file, line=row.line, field=far)
         if row.file not in files.names:
             raise FormatError(f"{rows_file} line {row.line}: {row.file} is not in the bundle",
-                                  file=rows_file, line=row.line, field="file")
+                              file=rows_file, line=row.line, field="file")
         seen[row.file] = row.line
 
 
@@ -215,8 +215,8 @@ def _read_headers(*, files: BundleFiles, rows: list[ManifestRow], rows_file: str
             raise FormatError(f"{row.file} is {width}×{height} px, but {against}", file=row.file, field=field)
         if headers and header.bit_depth != headers[0].bit_depth:
             raise FormatError(f"{row.file} is {header.bit_depth}-bit but {rows[0].file} is "
-                                  f"{headers[0].bit_depth}-bit; all frames of a capture have one bit depth",
-                                  file=row.file, field="bit_depth")
+                              f"{headers[0].bit_depth}-bit; all frames of a capture have one bit depth",
+                              file=row.file, field="bit_depth")
         headers.append(header)
     total = sum(h.pixels for h in headers)
     if total > limits.max_capture_pixels:
@@ -229,8 +229,8 @@ def _decode_frame(*, files: BundleFiles, name: str, header: ImageHeader) -> np.n
     image = decode_gray(data=files.read(name=name), file=name)
     if image.shape != (header.height_px, header.width_px) or image.itemsize * 8 != header.bit_depth:
         raise FormatError(f"{name} decodes to {image.shape[1]}×{image.shape[0]} px at {image.itemsize * 8} bit, "
-                              f"but its header says {header.width_px}×{header.height_px} at {header.bit_depth} bit",
-                              file=name)
+                          f"but its header says {header.width_px}×{header.height_px} at {header.bit_depth} bit",
+                          file=name)
     image.flags.writeable = False
     return image
 

@@ -37,10 +37,10 @@ def parse_tile_configuration(*, data: bytes, file: str, um_per_px: float, max_ro
             match = _DIM.fullmatch(text)
             if match is None:
                 raise FormatError(f"{file} line {line}: expected 'dim = 2' before the tiles, got {text!r}",
-                                      file=file, line=line, field="dim")
+                                  file=file, line=line, field="dim")
             if match.group(1) != "2":
                 raise FormatError(f"{file} line {line}: dim is {match.group(1)!r}; only 2-D tile "
-                                      f"configurations (dim = 2) are read", file=file, line=line, field="dim")
+                                  f"configurations (dim = 2) are read", file=file, line=line, field="dim")
             has_dim = True
             continue
         rows.append(_parse_tile(text=text, file=file, line=line, index=len(rows), um_per_px=um_per_px))
@@ -60,12 +60,12 @@ def _parse_tile(*, text: str, file: str, line: int, index: int, um_per_px: float
     name, series, position = parts
     if series:
         raise FormatError(f"{file} line {line}: multi-series tiles ({series!r}) are not read; give one image "
-                              f"file per tile", file=file, line=line, field="series")
+                          f"file per tile", file=file, line=line, field="series")
     tile = check_relative_path(name=name, what="tile", file=file, line=line, field="file")
     match = _POSITION.fullmatch(position)
     if match is None:
         raise FormatError(f"{file} line {line}: the position must be (x, y) in pixels, got {position!r}",
-                              file=file, line=line, field="position")
+                          file=file, line=line, field="position")
     x_px = parse_number(text=match.group(1), file=file, line=line, field="x")
     y_px = parse_number(text=match.group(2), file=file, line=line, field="y")
     return ManifestRow(line=line, index=index, file=tile, x_um=x_px * um_per_px, y_um=y_px * um_per_px)

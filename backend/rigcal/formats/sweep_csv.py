@@ -53,11 +53,11 @@ def _check_header(*, cells: list[str], file: str, line: int) -> None:
         if got != expected:
             found = "nothing" if got is None else repr(got)
             raise FormatError(f"{file} line {line}: column {position + 1} of the header must be {expected!r}, "
-                                  f"found {found} (header: {','.join(COLUMNS)})", file=file, line=line,
-                                  field=expected)
+                              f"found {found} (header: {','.join(COLUMNS)})", file=file, line=line,
+                              field=expected)
     if len(names) > len(COLUMNS):
         raise FormatError(f"{file} line {line}: unexpected header column {names[len(COLUMNS)]!r} "
-                              f"(header: {','.join(COLUMNS)})", file=file, line=line, field=names[len(COLUMNS)])
+                          f"(header: {','.join(COLUMNS)})", file=file, line=line, field=names[len(COLUMNS)])
 
 
 def _parse_row(*, cells: list[str], file: str, line: int) -> SweepRow:
@@ -67,13 +67,13 @@ def _parse_row(*, cells: list[str], file: str, line: int) -> SweepRow:
     if len(cells) < len(COLUMNS):
         missing = COLUMNS[len(cells)]
         raise FormatError(f"{file} line {line}: {len(cells)} cells where the header has {len(COLUMNS)}; "
-                              f"{missing} is missing", file=file, line=line, field=missing)
+                          f"{missing} is missing", file=file, line=line, field=missing)
     if len(cells) > len(COLUMNS):
         raise FormatError(f"{file} line {line}: {len(cells)} cells where the header has {len(COLUMNS)}: "
-                              f"unexpected {cells[len(COLUMNS)]!r} after w_um", file=file, line=line)
+                          f"unexpected {cells[len(COLUMNS)]!r} after w_um", file=file, line=line)
     if cells[0] not in AXES:
         raise FormatError(f"{file} line {line}: axis must be X, Y or Z, got {cells[0]!r}", file=file,
-                              line=line, field="axis")
+                          line=line, field="axis")
     values = {name: parse_number(text=text, file=file, line=line, field=name)
               for name, text in zip(COLUMNS[1:], cells[1:])}
     return SweepRow(axis=cells[0], **values, line=line)
@@ -84,7 +84,7 @@ def _check_axes(*, rows: list[SweepRow], file: str) -> None:
         count = sum(row.axis == axis for row in rows)
         if count < MIN_POINTS_PER_AXIS:
             raise FormatError(f"{file}: axis {axis} has {count} point(s); each of X, Y and Z needs at least "
-                                  f"{MIN_POINTS_PER_AXIS}", file=file, field="axis")
+                              f"{MIN_POINTS_PER_AXIS}", file=file, field="axis")
 
 
 def parse_sweep_csv(*, data: bytes, file: str, max_rows: int = MAX_SWEEP_ROWS) -> list[SweepRow]:
@@ -113,10 +113,10 @@ def parse_sweep_csv(*, data: bytes, file: str, max_rows: int = MAX_SWEEP_ROWS) -
             rows.append(_parse_row(cells=cells, file=file, line=line))
     except csv.Error as exc:
         raise FormatError(f"{file} line {reader.line_num}: not valid CSV: {exc}", file=file,
-                              line=reader.line_num) from None
+                          line=reader.line_num) from None
     if not header_seen:
         raise FormatError(f"{file} is empty; expected the header {','.join(COLUMNS)}", file=file, line=1,
-                              field="file")
+                          field="file")
     if not rows:
         raise FormatError(f"{file} has a header but no rows", file=file, field="file")
     _check_axes(rows=rows, file=file)
