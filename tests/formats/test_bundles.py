@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from rigcal.formats.bundles import ExportFrame, parse_bundle_folder, write_bundle_zip
+from rigcal.formats.bundle_export import ExportFrame, write_bundle_zip
+from rigcal.formats.bundles import parse_bundle_folder
 from rigcal.formats.errors import FormatError
 from tests.formats.helpers import H, W, parse, positions, rejection, where, with_json, with_manifest
 from tests.helpers_bundles import bundle_files, encode_image

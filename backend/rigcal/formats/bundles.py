@@ -1,20 +1,16 @@
-"""Capture bundles (docs/capture-bundle.md): parse a ZIP or a folder into a ParsedBundle; write one back.
+"""Capture bundles (docs/capture-bundle.md): parse a ZIP or a folder into a ParsedBundle (bundle_export writes one).
 
 A bundle is capture.json + manifest.csv + the frames, or a Fiji TileConfiguration.txt + its tiles. Parsing
 is pure (nothing is stored) and validates everything before it returns; each error names file, line, field.
 """
 
-import csv
-import io
 import itertools
-import json
 import math
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from functools import partial
-from pathlib import Path, PurePosixPath
-from typing import BinaryIO, NamedTuple
+from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -23,7 +19,6 @@ from rigcal.formats.bundle_files import (
     BundleFiles,
     BundleLimits,
     BundleTooLargeError,
-    check_relative_path,
     decode_gray,
     open_folder,
     open_zip,
@@ -33,9 +28,6 @@ from rigcal.formats.bundle_meta import (
     CAPTURE_FILE,
     FORMAT,
     MANIFEST_FILE,
-    OPTIONAL_COLUMNS,
-    REQUIRED_COLUMNS,
-    RESERVED_KEYS,
     ManifestRow,
     parse_capture_json,
     parse_manifest,
@@ -46,8 +38,7 @@ from rigcal.formats.image_headers import ImageHeader
 from rigcal.formats.text_cells import MAX_ABS_VALUE
 
 __all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "FRAME_ENTRY_FIELDS", "BundleLimits", "BundleTooLargeError",
-           "ExportFrame", "FrameEntry", "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip",
-           "write_bundle_zip"]
+           "FrameEntry", "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,18 +95,6 @@ class ParsedBundle:
     def positions_kind(self) -> str:
         """"stage" (commanded stage positions) or "tile" (Fiji tile positions: content moves the other way)."""
         return "tile" if self.layout == "fiji" or self.meta.get("positions_kind") == "tile" else "stage"
-
-
-class ExportFrame(NamedTuple):
-    """A stored frame to write into a bundle: its PNG bytes and positions in µm."""
-
-    file_name: str
-    png: bytes
-    x_um: float
-    y_um: float
-    z_um: float | None = None
-    x_meas_um: float | None = None
-    y_meas_um: float | None = None
 
 
 def parse_bundle_zip(*, data: bytes | BinaryIO, filename: str = "bundle.zip", nominal_um_per_px: float | None = None,
@@ -266,48 +245,3 @@ def _complete_meta(*, meta: dict, frames: list[ParsedFrame]) -> dict:
     meta["manifest_step_x_um"] = _typical_step_um([frame.x_um for frame in frames])
     meta["manifest_step_y_um"] = _typical_step_um([frame.y_um for frame in frames])
     return meta
-
-
-def _export_names(frames: list[ExportFrame]) -> list[str]:
-    """Each stored frame's name with a .png suffix (the store keeps PNG), unique and safe."""
-    names: list[str] = []
-    for i, frame in enumerate(frames):
-        try:
-            path = PurePosixPath(check_relative_path(name=frame.file_name, what="frame", file=frame.file_name))
-            name = str(path if path.suffix.lower() == ".png" else path.with_suffix(".png"))
-        except FormatError:
-            name = f"frames/frame_{i:04d}.png"
-        n = 0
-        while name in names or name in (CAPTURE_FILE, MANIFEST_FILE):
-            n += 1
-            name = f"frames/frame_{i:04d}_{n}.png"
-        names.append(name)
-    return names
-
-
-def _cell(value) -> str:
-    return "" if value is None else repr(float(value))
-
-
-def write_bundle_zip(*, meta: dict, frames: list[ExportFrame]) -> bytes:
-    """Write capture.json, manifest.csv and the PNG frames into a ZIP that parse_bundle_zip reads back."""
-    capture = {key: value for key, value in meta.items() if key not in RESERVED_KEYS} | {"format": FORMAT}
-    columns = list(REQUIRED_COLUMNS)
-    if any(frame.z_um is not None for frame in frames):
-        columns.append(OPTIONAL_COLUMNS[0])
-    if any(frame.x_meas_um is not None for frame in frames):
-        columns += list(OPTIONAL_COLUMNS[1:])
-    names = _export_names(frames)
-    manifest = io.StringIO()
-    writer = csv.writer(manifest, lineterminator="\n")
-    writer.writerow(columns)
-    for index, (frame, name) in enumerate(zip(frames, names)):
-        cells = {"index": str(index), "file": name, **{c: _cell(getattr(frame, c)) for c in columns[2:]}}
-        writer.writerow([cells[column] for column in columns])
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(CAPTURE_FILE, json.dumps(capture, indent=2, ensure_ascii=False) + "\n")
-        archive.writestr(MANIFEST_FILE, manifest.getvalue())
-        for frame, name in zip(frames, names):
-            archive.writestr(name, frame.png, compress_type=zipfile.ZIP_STORED)
-    return buffer.getvalue()

@@ -8,7 +8,7 @@ from typing import BinaryIO
 from sqlalchemy.orm import Session, sessionmaker
 
 from rigcal.errors import ConflictError
-from rigcal.formats import bundles
+from rigcal.formats import bundle_export, bundles
 from rigcal.storage import captures_repo, jobs_repo
 from rigcal.storage.framestore import FrameStore
 
@@ -93,10 +93,10 @@ def export_bundle_zip(*, sessions: sessionmaker[Session], frames: FrameStore, ca
     capture = captures_repo.get_capture(sessions=sessions, capture_id=capture_id)
     if not capture.frames:
         raise ConflictError(f"capture {capture_id} has no frames to export", field="capture_id")
-    exported = [bundles.ExportFrame(file_name=f.file_name, png=frames.get_bytes(sha256=f.sha256), x_um=f.x_um,
+    exported = [bundle_export.ExportFrame(file_name=f.file_name, png=frames.get_bytes(sha256=f.sha256), x_um=f.x_um,
                                     y_um=f.y_um, z_um=f.z_um, x_meas_um=f.x_meas_um, y_meas_um=f.y_meas_um)
                 for f in capture.frames]
     meta = {"kind": capture.kind, **capture.meta}
     if (capture.meta.get("import") or {}).get("positions_kind") == "tile":
         meta["positions_kind"] = "tile"  # a Fiji import's tile positions keep their sign through the manifest
-    return bundles.write_bundle_zip(meta=meta, frames=exported)
+    return bundle_export.write_bundle_zip(meta=meta, frames=exported)
