@@ -1,20 +1,16 @@
-"""Capture bundles (docs/capture-bundle.md): parse a ZIP or a folder into a ParsedBundle; write one back.
+"""Capture bundles (docs/capture-bundle.md): parse a ZIP or a folder into a ParsedBundle (bundle_export writes one).
 
 A bundle is capture.json + manifest.csv + the frames, or a Fiji TileConfiguration.txt + its tiles. Parsing
 is pure (nothing is stored) and validates everything before it returns; each error names file, line, field.
 """
 
-import csv
-import io
 import itertools
-import json
 import math
-import zipfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import partial
-from pathlib import Path, PurePosixPath
-from typing import BinaryIO, NamedTuple
+from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -23,7 +19,6 @@ from rigcal.formats.bundle_files import (
     BundleFiles,
     BundleLimits,
     BundleTooLargeError,
-    check_relative_path,
     decode_gray,
     open_folder,
     open_zip,
@@ -33,9 +28,6 @@ from rigcal.formats.bundle_meta import (
     CAPTURE_FILE,
     FORMAT,
     MANIFEST_FILE,
-    OPTIONAL_COLUMNS,
-    REQUIRED_COLUMNS,
-    RESERVED_KEYS,
     ManifestRow,
     parse_capture_json,
     parse_manifest,
@@ -45,17 +37,15 @@ from rigcal.formats.fiji import FIJI_FILES, find_tile_configuration, parse_tile_
 from rigcal.formats.image_headers import ImageHeader
 from rigcal.formats.text_cells import MAX_ABS_VALUE
 
-__all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "BundleLimits", "BundleTooLargeError", "ExportFrame",
-           "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip",
-           "write_bundle_zip"]
+__all__ = ["DEFAULT_LIMITS", "FIJI_FILES", "FORMAT", "FRAME_ENTRY_FIELDS", "BundleLimits", "BundleTooLargeError",
+           "FrameEntry", "ParsedBundle", "ParsedFrame", "parse_bundle_files", "parse_bundle_folder", "parse_bundle_zip"]
 
 
 @dataclass(frozen=True, eq=False)
-class ParsedFrame:
-    """One frame of a bundle: its stage position in µm and its image, decoded on demand (grayscale, read-only).
+class FrameEntry:
+    """A frame as a bundle lists it: its file, stage positions (µm), image size (px) and bit depth.
 
-    Small bundles keep their decoded images; larger ones are decoded again from the bundle on each access, so
-    that a bundle never holds more than `keep_decoded_bytes` of pixels (docs/capture-bundle.md)."""
+    A parsed frame adds its image, a stored one (api/schemas: CaptureFrameRead) the hash it is stored under."""
 
     index: int
     file_name: str
@@ -67,6 +57,22 @@ class ParsedFrame:
     width_px: int
     height_px: int
     bit_depth: int
+
+    def to_record(self, *, sha256: str) -> dict:
+        """Return the entry as the values of a stored frame whose image is stored under sha256."""
+        return {"sha256": sha256, **{name: getattr(self, name) for name in FRAME_ENTRY_FIELDS}}
+
+
+FRAME_ENTRY_FIELDS = tuple(f.name for f in fields(FrameEntry))
+
+
+@dataclass(frozen=True, eq=False)
+class ParsedFrame(FrameEntry):
+    """One frame of a bundle: its entry and its image, decoded on demand (grayscale, read-only).
+
+    Small bundles keep their decoded images; larger ones are decoded again from the bundle on each access, so
+    that a bundle never holds more than `keep_decoded_bytes` of pixels (docs/capture-bundle.md)."""
+
     load: Callable[[], np.ndarray] = field(repr=False)
     kept: np.ndarray | None = field(default=None, repr=False)
 
@@ -91,18 +97,6 @@ class ParsedBundle:
         return "tile" if self.layout == "fiji" or self.meta.get("positions_kind") == "tile" else "stage"
 
 
-class ExportFrame(NamedTuple):
-    """A stored frame to write into a bundle: its PNG bytes and positions in µm."""
-
-    file_name: str
-    png: bytes
-    x_um: float
-    y_um: float
-    z_um: float | None = None
-    x_meas_um: float | None = None
-    y_meas_um: float | None = None
-
-
 def parse_bundle_zip(*, data: bytes | BinaryIO, filename: str = "bundle.zip", nominal_um_per_px: float | None = None,
                      limits: BundleLimits = DEFAULT_LIMITS) -> ParsedBundle:
     """Parse and validate a bundle uploaded as a ZIP (bytes, or a seekable file such as the spooled upload)."""
@@ -124,7 +118,7 @@ def parse_bundle_files(*, files: BundleFiles, nominal_um_per_px: float | None) -
         layout, rows_file = "rigcal", MANIFEST_FILE
         if CAPTURE_FILE not in files.names:
             raise FormatError("the bundle has no capture.json (a bundle holds capture.json, manifest.csv and "
-                                  "the frames, or a Fiji TileConfiguration.txt and its tiles)", file=CAPTURE_FILE)
+                              "the frames, or a Fiji TileConfiguration.txt and its tiles)", file=CAPTURE_FILE)
         meta = parse_capture_json(data=_read_text(files, CAPTURE_FILE), max_frame_pixels=limits.max_frame_pixels)
         meta = _merge_nominal(meta=meta, nominal_um_per_px=nominal_um_per_px, required_by=None)
         if MANIFEST_FILE not in files.names:
@@ -152,16 +146,16 @@ def _merge_nominal(*, meta: dict, nominal_um_per_px: float | None, required_by: 
         value = nominal_um_per_px
         if type(value) not in (int, float) or not math.isfinite(value) or value <= 0:
             raise FormatError(f"nominal_um_per_px must be a positive number of µm per pixel, got {value!r}",
-                                  field="nominal_um_per_px")
+                              field="nominal_um_per_px")
         declared = meta["nominal_um_per_px"]
         if declared is not None and not math.isclose(declared, value, rel_tol=1e-9):
             raise FormatError(f"the form field nominal_um_per_px={value} disagrees with capture.json's "
-                                  f"{declared}", file=CAPTURE_FILE, field="nominal_um_per_px")
+                              f"{declared}", file=CAPTURE_FILE, field="nominal_um_per_px")
         meta["nominal_um_per_px"] = float(value)
     if required_by and meta["nominal_um_per_px"] is None:
         raise FormatError(f"{required_by} gives tile positions in pixels: send the form field "
-                              f"nominal_um_per_px (µm per pixel) to convert them to µm", file=required_by,
-                              field="nominal_um_per_px")
+                          f"nominal_um_per_px (µm per pixel) to convert them to µm", file=required_by,
+                          field="nominal_um_per_px")
     return meta
 
 
@@ -170,14 +164,14 @@ def _check_names(*, files: BundleFiles, rows: list[ManifestRow], rows_file: str)
     for row in rows:
         if row.file in seen:
             raise FormatError(f"{rows_file} line {row.line}: {row.file} is already listed on line "
-                                  f"{seen[row.file]}", file=rows_file, line=row.line, field="file")
+                              f"{seen[row.file]}", file=rows_file, line=row.line, field="file")
         far = next((c for c in ("x_um", "y_um") if not abs(getattr(row, c)) <= MAX_ABS_VALUE), None)
         if far:
             raise FormatError(f"{rows_file} line {row.line}: {far} = {getattr(row, far):g} µm is beyond "
-                                  f"±{MAX_ABS_VALUE:g} µm", file=rows_file, line=row.line, field=far)
+                              f"±{MAX_ABS_VALUE:g} µm", file=rows_file, line=row.line, field=far)
         if row.file not in files.names:
             raise FormatError(f"{rows_file} line {row.line}: {row.file} is not in the bundle",
-                                  file=rows_file, line=row.line, field="file")
+                              file=rows_file, line=row.line, field="file")
         seen[row.file] = row.line
 
 
@@ -200,8 +194,8 @@ def _read_headers(*, files: BundleFiles, rows: list[ManifestRow], rows_file: str
             raise FormatError(f"{row.file} is {width}×{height} px, but {against}", file=row.file, field=field)
         if headers and header.bit_depth != headers[0].bit_depth:
             raise FormatError(f"{row.file} is {header.bit_depth}-bit but {rows[0].file} is "
-                                  f"{headers[0].bit_depth}-bit; all frames of a capture have one bit depth",
-                                  file=row.file, field="bit_depth")
+                              f"{headers[0].bit_depth}-bit; all frames of a capture have one bit depth",
+                              file=row.file, field="bit_depth")
         headers.append(header)
     total = sum(h.pixels for h in headers)
     if total > limits.max_capture_pixels:
@@ -214,8 +208,8 @@ def _decode_frame(*, files: BundleFiles, name: str, header: ImageHeader) -> np.n
     image = decode_gray(data=files.read(name=name), file=name)
     if image.shape != (header.height_px, header.width_px) or image.itemsize * 8 != header.bit_depth:
         raise FormatError(f"{name} decodes to {image.shape[1]}×{image.shape[0]} px at {image.itemsize * 8} bit, "
-                              f"but its header says {header.width_px}×{header.height_px} at {header.bit_depth} bit",
-                              file=name)
+                          f"but its header says {header.width_px}×{header.height_px} at {header.bit_depth} bit",
+                          file=name)
     image.flags.writeable = False
     return image
 
@@ -251,48 +245,3 @@ def _complete_meta(*, meta: dict, frames: list[ParsedFrame]) -> dict:
     meta["manifest_step_x_um"] = _typical_step_um([frame.x_um for frame in frames])
     meta["manifest_step_y_um"] = _typical_step_um([frame.y_um for frame in frames])
     return meta
-
-
-def _export_names(frames: list[ExportFrame]) -> list[str]:
-    """Each stored frame's name with a .png suffix (the store keeps PNG), unique and safe."""
-    names: list[str] = []
-    for i, frame in enumerate(frames):
-        try:
-            path = PurePosixPath(check_relative_path(name=frame.file_name, what="frame", file=frame.file_name))
-            name = str(path if path.suffix.lower() == ".png" else path.with_suffix(".png"))
-        except FormatError:
-            name = f"frames/frame_{i:04d}.png"
-        n = 0
-        while name in names or name in (CAPTURE_FILE, MANIFEST_FILE):
-            n += 1
-            name = f"frames/frame_{i:04d}_{n}.png"
-        names.append(name)
-    return names
-
-
-def _cell(value) -> str:
-    return "" if value is None else repr(float(value))
-
-
-def write_bundle_zip(*, meta: dict, frames: list[ExportFrame]) -> bytes:
-    """Write capture.json, manifest.csv and the PNG frames into a ZIP that parse_bundle_zip reads back."""
-    capture = {key: value for key, value in meta.items() if key not in RESERVED_KEYS} | {"format": FORMAT}
-    columns = list(REQUIRED_COLUMNS)
-    if any(frame.z_um is not None for frame in frames):
-        columns.append(OPTIONAL_COLUMNS[0])
-    if any(frame.x_meas_um is not None for frame in frames):
-        columns += list(OPTIONAL_COLUMNS[1:])
-    names = _export_names(frames)
-    manifest = io.StringIO()
-    writer = csv.writer(manifest, lineterminator="\n")
-    writer.writerow(columns)
-    for index, (frame, name) in enumerate(zip(frames, names)):
-        cells = {"index": str(index), "file": name, **{c: _cell(getattr(frame, c)) for c in columns[2:]}}
-        writer.writerow([cells[column] for column in columns])
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(CAPTURE_FILE, json.dumps(capture, indent=2, ensure_ascii=False) + "\n")
-        archive.writestr(MANIFEST_FILE, manifest.getvalue())
-        for frame, name in zip(frames, names):
-            archive.writestr(name, frame.png, compress_type=zipfile.ZIP_STORED)
-    return buffer.getvalue()
