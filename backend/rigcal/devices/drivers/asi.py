@@ -33,6 +33,7 @@ class AsiStage(SerialStage):
         signs = signs or {"x": 1, "y": 1}
         if limits.z is not None and "z" not in signs:
             signs = {**signs, "z": 1}
+        # The factory unit until connect reads each axis's UM (an unconnected stage converts nothing).
         axes = {a: AxisScale(um_per_unit=UM_PER_UNIT, sign=s) for a, s in signs.items()}
         super().__init__(name=name, limits=limits, transport=transport, axes=axes, clock=clock, poll_s=poll_s,
                          busy_rise_window_s=busy_rise_window_s)
