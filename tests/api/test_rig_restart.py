@@ -1,5 +1,6 @@
-"""A controller that restarts, and a move that fails on the line, over HTTP: the real ASI driver on a pty
-(rig kind `virtual-asi`); the test reaches the emulator through the rig's emulated line only."""
+"""A controller that restarts, a busy flag that rises late, and a move that fails on the line, over HTTP: the
+real ASI driver on a pty (rig kind `virtual-asi`); the test reaches the emulator through the rig's emulated
+line only."""
 
 import time
 
@@ -45,6 +46,21 @@ def test_homing_gives_the_rig_back(live):
     assert rig["status"] == "idle" and rig["needs_homing"] is None
     resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 10.0, "y_um": 0.0, "relative": True})
     assert resp.status_code == 200 and resp.json()["move"]["reached"] is True
+
+
+def test_a_move_whose_busy_flag_rises_late_answers_only_at_its_target(live):
+    server, client = live
+    emulator = find_stage_line(server).emulator
+    emulator.busy_delay_s = 0.3  # longer than this 487 µm move takes: the flag never shows busy
+    try:
+        start_x_um = client.get("/api/v1/rigs/asi").json()["position"]["x_um"]
+        resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 487.0, "y_um": 0.0, "relative": True})
+    finally:
+        emulator.busy_delay_s = 0.0
+    assert resp.status_code == 200
+    move = resp.json()["move"]
+    assert move["reached"] is True and move["position"]["x_um"] == pytest.approx(start_x_um + 487.0, abs=0.05)
+    assert emulator.read_native_position("x") / 10 == pytest.approx(start_x_um + 487.0, abs=0.05)
 
 
 def test_a_move_cut_off_on_the_line_is_503_and_says_the_stage_may_have_moved(live):
