@@ -12,6 +12,8 @@ from datetime import datetime
 import httpx
 from sqlalchemy import event
 
+from rigcal.jobs.runner import job_topic
+from rigcal.jobs.streams import PROGRESS_INTERVAL_S
 from tests.api.test_rig_reads import LockHolder
 from tests.conftest import wait_for_job
 
@@ -204,3 +206,33 @@ def test_during_a_capture_viewers_and_frame_requests_share_the_jobs_own_frames_a
     assert all(gap >= 1.0 - 1e-3 for gap in gaps_s), f"at most 1 frame/s shown while the job runs: {gaps_s}"
     assert all(len({png for seq, _, png in mine if seq == s} | {png for seq, _, png in announced[0] if seq == s}) == 1
                for mine in announced for s, _ in during[0]), "one PNG per frame for everyone"
+
+
+def test_a_progress_listener_is_handed_the_newest_state_at_most_four_times_a_second(server):
+    rig, runner = server.state.rigs.get(RIG), server.state.runner
+    seen, first = [], threading.Event()
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        with LockHolder(rig.stage._lock):  # the job waits on the stage: only the test publishes meanwhile
+            job_id = client.post(f"/api/v1/rigs/{RIG}/capture-sequences",
+                                 json={"plan": "serpentine", "columns": 2, "rows": 1}).json()["job_id"]
+
+            def listen() -> None:
+                with httpx.Client(base_url=server.url, timeout=30) as own, \
+                        own.stream("GET", f"/api/v1/jobs/{job_id}/events") as resp:
+                    read_events(resp, until="end", seen=seen, first=first)
+
+            listener = threading.Thread(target=listen, daemon=True)
+            listener.start()
+            assert first.wait(20)
+            stored = runner.get(job_id=job_id)
+            started_s = time.monotonic()
+            for _ in range(100):  # a hundred stored changes in quick succession, as a fast job makes
+                runner.bus.publish(job_topic(job_id), stored)
+                time.sleep(0.005)
+            elapsed_s = time.monotonic() - started_s
+            handed = len(seen) - 1
+        listener.join(30)  # released: the job runs to its end
+        job = wait_for_job(client, job_id)
+    # However slow the machine, a paced stream cannot have been handed more than one state per interval.
+    assert handed <= 2 + elapsed_s / PROGRESS_INTERVAL_S, f"{handed} events for 100 changes in {elapsed_s:.2f} s"
+    assert job["state"] == "succeeded" and seen[-1][0] == "end" and seen[-1][1]["state"] == "succeeded"

@@ -30,7 +30,7 @@ def create_job_cancel(job_id: str, state: AppState = Depends(get_state)) -> JobR
 
 @router.get("/{job_id}/events", responses={200: {"content": {"text/event-stream": {}}}, **ERRORS})
 async def read_job_events(job_id: str, state: AppState = Depends(get_state)) -> EventSourceResponse:
-    """Server-sent events: one `progress` event per stored change, then `end` once the job is finished."""
+    """Server-sent events: `progress` with the newest stored state (at most 4 a second), then `end` once finished."""
     jobs = follow_job(runner=state.runner, job_id=job_id)
     first = await anext(jobs)  # subscribes, then reads the job once: 404 before the stream starts
     return EventSourceResponse(_job_events(first, jobs), ping=15,
