@@ -1,9 +1,10 @@
-"""A controller that restarts, a busy flag that rises late, and a move that fails on the line, over HTTP: the
-real ASI driver on a pty (rig kind `virtual-asi`); the test reaches the emulator through the rig's emulated
-line only."""
+"""A controller that restarts, a busy flag that rises late, a halted move, and a move that fails on the line,
+over HTTP: the real ASI driver on a pty (rig kind `virtual-asi`); the test reaches the emulator through the
+rig's emulated line, and times the halt through the rig's simulated clock."""
 
 import time
 
+import httpx
 import pytest
 
 from rigcal.devices.simulated.emulators.base import Fault
@@ -61,6 +62,29 @@ def test_a_move_whose_busy_flag_rises_late_answers_only_at_its_target(live):
     move = resp.json()["move"]
     assert move["reached"] is True and move["position"]["x_um"] == pytest.approx(start_x_um + 487.0, abs=0.05)
     assert emulator.read_native_position("x") / 10 == pytest.approx(start_x_um + 487.0, abs=0.05)
+
+
+def test_a_move_halted_by_another_client_answers_not_reached_and_where_it_stopped(live):
+    server, client = live
+    clock = server.state.rigs.get("asi").clock
+    start_x_um = client.get("/api/v1/rigs/asi").json()["position"]["x_um"]
+    halt_at_s, halts = clock.now_s() + 0.3, []
+
+    def sleep_then_halt(seconds: float) -> None:
+        # Simulated moves take no real time, so the other client's halt is sent from inside the wait.
+        type(clock).sleep_s(clock, seconds)
+        if not halts and clock.now_s() >= halt_at_s:
+            halts.append(httpx.post(f"{server.url}/api/v1/rigs/asi/stage/halt", timeout=30).status_code)
+
+    clock.sleep_s = sleep_then_halt
+    try:
+        resp = client.post("/api/v1/rigs/asi/stage/move", json={"x_um": 4000.0, "y_um": 0.0, "relative": True})
+    finally:
+        del clock.sleep_s
+    assert halts == [200] and resp.status_code == 200
+    move = resp.json()["move"]
+    assert move["reached"] is False and move["halted"] is True
+    assert start_x_um < move["position"]["x_um"] < start_x_um + 4000.0 and move["miss_um"] > 0
 
 
 def test_a_move_cut_off_on_the_line_is_503_and_says_the_stage_may_have_moved(live):
