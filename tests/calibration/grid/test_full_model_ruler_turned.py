@@ -44,6 +44,14 @@ def test_the_ruler_lines_are_fitted_on_their_own_families(turned):
     assert "ruler_not_used" not in {w["code"] for w in full.warnings}
 
 
+def test_a_camera_near_90_degrees_is_no_degeneracy(turned):
+    # There j11 and j22 are both s·cos θ and follow θ together (once a +0.999 `degenerate_parameters` warning on
+    # every ruler rig near ±90°); judged as θ, µm/px and shear they are separate, and θ is within 0.01°.
+    full, _ = turned
+    assert "degenerate_parameters" not in {w["code"] for w in full.warnings}
+    assert full.uncertainties["theta_deg"] < 0.01
+
+
 def test_a_ruler_turned_beyond_the_line_search_is_not_used_and_says_so():
     # Lines are searched within ±12° of the image axes; at 30° none is found, and the scale comes from the
     # nominal µm/px (1 % off here) instead of the ruler: once silent.

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from rigcal.calibration.grid.fit_residuals import FitData, lens_from_vector, positions_from_vector, stage_from_vector
-from rigcal.calibration.grid.fit_warnings import build_warnings, predicted_corr_px, scale_lens_correlation
+from rigcal.calibration.grid.fit_warnings import CAMERA_KEYS, build_warnings, predicted_corr_px, scale_lens_correlation
 from rigcal.calibration.grid.full_fit import FitResult
 
 
@@ -22,19 +22,23 @@ def describe_camera(*, J: np.ndarray) -> dict:
             "shear": r[0, 1] / r[1, 1], "flip": flip}
 
 
-def _derived_with_uncertainty(x: np.ndarray, cov: np.ndarray) -> tuple[dict, dict]:
-    J = x[:4].reshape(2, 2)
-    base = describe_camera(J=J)
-    keys = ("theta_deg", "um_per_px_x", "um_per_px_y", "shear")
-    grad = np.zeros((len(keys), 4))
+def camera_gradient(*, x: np.ndarray) -> tuple[dict, np.ndarray]:
+    """Return the camera quantities of J = x[:4] and their gradient (4 quantities × 4 elements of J)."""
+    base = describe_camera(J=x[:4].reshape(2, 2))
+    grad = np.zeros((len(CAMERA_KEYS), 4))
     for k in range(4):
         h = 1e-7 * max(abs(x[k]), 1e-3)
         xp = x[:4].copy()
         xp[k] += h
         d = describe_camera(J=xp.reshape(2, 2))
-        grad[:, k] = [(d[key] - base[key]) / h for key in keys]
+        grad[:, k] = [(d[key] - base[key]) / h for key in CAMERA_KEYS]
+    return base, grad
+
+
+def _derived_with_uncertainty(x: np.ndarray, cov: np.ndarray) -> tuple[dict, dict]:
+    base, grad = camera_gradient(x=x)
     var = np.einsum("ij,jk,ik->i", grad, cov[:4, :4], grad)
-    return base, {key: float(np.sqrt(max(v, 0.0))) for key, v in zip(keys, var)}
+    return base, {key: float(np.sqrt(max(v, 0.0))) for key, v in zip(CAMERA_KEYS, var)}
 
 
 def _first_move_lost_motion(data: FitData, x: np.ndarray, cov: np.ndarray, idx: dict) -> tuple[dict, dict]:
@@ -108,7 +112,8 @@ def summarise_fit(*, data: FitData, final: FitResult, first: FitResult, fixed: d
     estimates = {k: (float(first.x[idx[k]]), float(std[idx[k]])) for k in held if k in idx}
     warnings = build_warnings(data=data, final=final, pp=pp, selection=selection, unmeasured=unmeasured,
                               held=held, held_estimates=estimates, values=values, uncertainties=uncert,
-                              stated_start_dir=stated_start_dir, scale_lens_r=stats["scale_lens_correlation"])
+                              stated_start_dir=stated_start_dir, scale_lens_r=stats["scale_lens_correlation"],
+                              camera_grad=camera_gradient(x=x)[1])
     return {"j_px_per_um": tuple(float(v) for v in x[:4]), "distortion": lens_from_vector(x, layout, data),
             "stage": stage, "repeat_sigma_um": values["repeat_sigma_um"], "width_px": data.width_px,
             "height_px": data.height_px, "ruler_in_view": data.has_ruler, "values": values, "uncertainties": uncert,

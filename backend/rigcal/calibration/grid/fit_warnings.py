@@ -8,6 +8,8 @@ from rigcal.calibration.grid.fit_residuals import TAIL_NAMES
 from rigcal.calibration.grid.full_fit import FitData, FitResult
 from rigcal.calibration.lines import MAX_TILT_DEG as LINE_SEARCH_DEG
 
+CAMERA_KEYS = ("theta_deg", "um_per_px_x", "um_per_px_y", "shear")  # J as the set reports it (fit_summary.py)
+
 # Correspondence RMS above this multiple of what the image noise predicts. Lucas–Kanade does not reach the
 # Cramér–Rao bound: on rendered frames whose field the model holds it lands at 1.5–2.2× (docs/full-model.md).
 RESIDUAL_RATIO = 3.0
@@ -58,7 +60,7 @@ def _geometry(data: FitData) -> list[dict]:
                      f"nothing", singular_value_ratio=ratio, direction_deg=angle, moves=len(moves))]
 
 
-def _correlated(final: FitResult, data: FitData) -> list[dict]:
+def _correlated(final: FitResult, data: FitData, camera_grad: np.ndarray) -> list[dict]:
     layout = final.layout
     # Without a ruler J is held to a rotation at the nominal scale, so its elements trade off by construction.
     # The ruler's placement and the stage offset are nuisances: one that follows a rig parameter one-for-one
@@ -66,11 +68,19 @@ def _correlated(final: FitResult, data: FitData) -> list[dict]:
     # parameter's own u already holds what that costs.
     start = 4 if data.scale_from_nominal else 0
     idx = [k for k in range(start, layout.n_globals) if final.free[k] and layout.names[k] not in TAIL_NAMES]
+    names = [layout.names[k] for k in idx]
     cov = final.cov[np.ix_(idx, idx)]
+    if idx[:4] == [0, 1, 2, 3]:
+        # J's elements are judged as θ, µm/px and shear: through a camera near ±90° j11 and j22 are both s·cos θ
+        # and follow θ together, which is no degeneracy of the camera.
+        T = np.eye(len(idx))
+        T[:4, :4] = camera_grad
+        cov = T @ cov @ T.T
+        names[:4] = CAMERA_KEYS
     sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     corr = cov / np.outer(sd, sd)
     np.fill_diagonal(corr, 0.0)
-    pairs = [(layout.names[idx[a]], layout.names[idx[b]], float(corr[a, b]))
+    pairs = [(names[a], names[b], float(corr[a, b]))
              for a, b in zip(*np.nonzero(np.triu(np.abs(corr) > DEGENERATE_CORRELATION)))]
     if not pairs:
         return []
@@ -227,13 +237,15 @@ def _noise(values: dict, uncertainties: dict) -> list[dict]:
 
 def build_warnings(*, data: FitData, final: FitResult, pp: dict | None, selection: dict, unmeasured: dict,
                    held: dict, held_estimates: dict, values: dict, uncertainties: dict,
-                   stated_start_dir: tuple[int, int], scale_lens_r: float | None) -> list[dict]:
+                   stated_start_dir: tuple[int, int], scale_lens_r: float | None,
+                   camera_grad: np.ndarray) -> list[dict]:
     """Return the coefficient set's warnings, those a technician must read first.
 
     `held_estimates` maps each parameter held by the settling to its value and u in the fit that still had it
-    free (µm or as named); `scale_lens_r` is scale_lens_correlation of that fit.
+    free (µm or as named); `scale_lens_r` is scale_lens_correlation of that fit; `camera_grad` the gradient of
+    θ, µm/px and shear with respect to J's elements at the final fit.
     """
-    found = (_residual(data, final) + _geometry(data) + _correlated(final, data) + _scale_lens(scale_lens_r, data) + _ruler_unused(data, values)
+    found = (_residual(data, final) + _geometry(data) + _correlated(final, data, camera_grad) + _scale_lens(scale_lens_r, data) + _ruler_unused(data, values)
              + _principal_point(pp, selection["chosen"])
              + _stage(unmeasured, held, values, uncertainties, stated_start_dir)
              + _held_backlash(held, held_estimates, values["repeat_sigma_um"]) + _lens(selection)
