@@ -85,6 +85,15 @@ def test_while_busy_the_jobs_frames_are_shown_at_the_busy_rate_and_the_loop_snap
     assert all(feed.frame(seq=seq).live for seq in shown if seq is not None)
 
 
+def test_while_busy_the_loop_sleeps_instead_of_polling(feed):
+    feed.busy["value"] = True  # the camera snapped a moment ago: nothing can be due for busy_max_age_s (60 s)
+    with feed.watching():
+        feed.bus.wait_newer(feed.topic, after_seq=0, timeout_s=10)
+        woke = feed.wakeups
+        time.sleep(1.0)  # a loop polling at a quarter of the 0.25 s interval would wake 16 times here
+        assert feed.wakeups - woke <= 1, f"the loop woke {feed.wakeups - woke} times for nothing"
+
+
 def test_a_frame_snapped_between_two_live_ones_is_served_but_not_live():
     rig = build_virtual_rig()
     slow = LiveFeed(rig_id=rig.id, camera=rig.camera, bus=EventBus(), rate_hz=0.1)  # the loop's next snap: 10 s on

@@ -81,6 +81,7 @@ class LiveFeed:
         self._closed = False
         self._thread: threading.Thread | None = None
         self.grabs = 0  # snaps the loop made itself (benchmarks and tests read it)
+        self.wakeups = 0  # times the loop woke to look (tests read it)
         camera.frame_listeners.append(self._on_frame)
 
     @property
@@ -198,12 +199,27 @@ class LiveFeed:
                 self._cond.wait_for(lambda: self._closed or self._viewers > 0 or self._requests)
                 if self._closed:
                     return
+                self.wakeups += 1
                 due = self._due()
             if due:
                 self._grab()
             with self._cond:
                 if not self._closed and not (self._requests and self._due()):
-                    self._cond.wait(self.interval_s / 4)
+                    self._cond.wait(self._sleep_s())
+
+    def _sleep_s(self) -> float | None:
+        """Return how long the loop may sleep before it can be due (None: until a viewer or request notifies).
+
+        No polling: a thread that wakes for nothing still takes the GIL from the capture's thread.
+        """
+        now_s = time.monotonic()
+        if self._is_busy():
+            left_s = self.busy_max_age_s - (now_s - self._seen_s)
+        elif self._viewers > 0:
+            left_s = self.interval_s - (now_s - self._live_s)
+        else:
+            return None
+        return min(max(left_s, 0.01), self.busy_max_age_s)
 
     def _grab(self) -> None:
         started_s = time.monotonic()
