@@ -5,7 +5,7 @@ import numpy as np
 from _sim import StageState, click_residual_um, none_command_for_click, oracle_command_for_click
 
 from rigcal.calibration.grid.full_model import full_command_for_click
-from rigcal.calibration.grid.paper_compensation import paper_command_for_click
+from rigcal.calibration.grid.paper.compensation import paper_command_for_click
 
 MODELS = ("none", "paper", "full", "oracle")
 WITHIN_UM = 0.2

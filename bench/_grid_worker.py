@@ -17,7 +17,7 @@ from threadpoolctl import threadpool_limits
 from _sim import ROOT
 
 from rigcal.calibration.grid import pipeline as grid_pipeline
-from rigcal.calibration.grid.paper_model import fit_paper_model
+from rigcal.calibration.grid.paper.model import fit_paper_model
 
 SCRIPT = Path(__file__).resolve().with_name("grid_calibration.py")
 
@@ -36,8 +36,8 @@ def _vm_hwm_kb() -> int | None:
 
 # The grid calibration's sources, relative to backend/rigcal/calibration (the code under test).
 GRID_SOURCES = ("grid/pipeline", "grid/full_fit", "grid/full_model", "grid/stage_model", "grid/radial",
-                "grid/overlaps", "grid/sift", "grid/keypoint_registration", "lines", "grid/paper_model",
-                "grid/paper_pairs", "grid/paper_distortion", "grid/homography")
+                "grid/overlaps", "grid/sift", "grid/keypoint_registration", "lines", "grid/paper/model",
+                "grid/paper/pairs", "grid/paper/distortion", "grid/homography")
 
 
 def calibration_source_hash() -> str:

@@ -15,8 +15,8 @@ from rigcal.calibration.grid.full_model import (
     full_command_for_displacement,
     lab_displacement_for_click,
 )
-from rigcal.calibration.grid.paper_compensation import paper_command_for_click, paper_command_for_displacement
-from rigcal.calibration.grid.paper_model import PaperModel
+from rigcal.calibration.grid.paper.compensation import paper_command_for_click, paper_command_for_displacement
+from rigcal.calibration.grid.paper.model import PaperModel
 from rigcal.calibration.grid.serialize import full_model_from_dict, paper_model_from_dict
 from rigcal.errors import ConflictError, ValidationError
 from rigcal.storage import captures_repo, coefficients_repo

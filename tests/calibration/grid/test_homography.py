@@ -10,7 +10,7 @@ from rigcal.calibration.grid.homography import (
     estimate_homography,
     fit_ruler_homography,
 )
-from rigcal.calibration.grid.paper_distortion import fit_paper_distortion, undistort_points
+from rigcal.calibration.grid.paper.distortion import fit_paper_distortion, undistort_points
 from rigcal.calibration.lines import extract_line_points
 from rigcal.devices.simulated.optics import distort_px, render_frame, unproject_px_to_sample
 from rigcal.devices.simulated.ruler import RulerPattern

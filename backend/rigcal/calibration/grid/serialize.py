@@ -56,15 +56,15 @@ def _nan_for_none(row: dict) -> dict[str, Any]:
 
 def paper_model_to_dict(*, model) -> dict:
     """Return the paper model as its table (units in the keys) plus the fields that rebuild it."""
-    from rigcal.calibration.grid.paper_model import model_to_dict
+    from rigcal.calibration.grid.paper.model import model_to_dict
 
     return {"schema": PAPER_SCHEMA, "table": model_to_dict(model), "fields": to_jsonable(dataclasses.asdict(model))}
 
 
 def paper_model_from_dict(*, data: dict):
     """Rebuild a paper model from its stored form."""
-    from rigcal.calibration.grid.paper_model import PaperModel
-    from rigcal.calibration.grid.paper_pairs import PairResult
+    from rigcal.calibration.grid.paper.model import PaperModel
+    from rigcal.calibration.grid.paper.pairs import PairResult
 
     if data.get("schema") != PAPER_SCHEMA:
         raise CalibrationInputError(f"not a paper model of schema {PAPER_SCHEMA}: {data.get('schema')!r}",

@@ -6,7 +6,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from rigcal import __version__
-from rigcal.calibration.grid.paper_model import fit_paper_model
+from rigcal.calibration.grid.paper.model import fit_paper_model
 from rigcal.calibration.grid.pipeline import calibrate_grid
 from rigcal.calibration.grid.serialize import full_model_to_dict, paper_model_to_dict
 from rigcal.errors import ValidationError

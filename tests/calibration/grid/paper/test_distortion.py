@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from rigcal.calibration.grid.paper_distortion import (
+from rigcal.calibration.grid.paper.distortion import (
     PaperDistortion,
     compute_half_diagonal_px,
     distort_points,

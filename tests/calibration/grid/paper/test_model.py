@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from rigcal.calibration.grid.keypoint_registration import register_pair
-from rigcal.calibration.grid.paper_compensation import paper_command_for_click, paper_command_for_displacement
-from rigcal.calibration.grid.paper_model import PaperModel, fit_paper_model, model_to_dict
-from rigcal.calibration.grid.paper_pairs import compute_quadrant_mu, compute_theta_deg
+from rigcal.calibration.grid.paper.compensation import paper_command_for_click, paper_command_for_displacement
+from rigcal.calibration.grid.paper.model import PaperModel, fit_paper_model, model_to_dict
+from rigcal.calibration.grid.paper.pairs import compute_quadrant_mu, compute_theta_deg
 from rigcal.calibration.grid.sift import detect_features
 from rigcal.devices.simulated.optics import camera_matrix, half_diagonal_px, unproject_px_to_lab, unproject_px_to_sample
 from rigcal.devices.simulated.rig import build_virtual_rig

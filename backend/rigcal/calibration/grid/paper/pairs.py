@@ -15,7 +15,7 @@ import numpy as np
 
 from rigcal.calibration.errors import CalibrationDataError
 from rigcal.calibration.grid.keypoint_registration import PairRegistration, register_pair
-from rigcal.calibration.grid.paper_distortion import PaperDistortion, undistort_points
+from rigcal.calibration.grid.paper.distortion import PaperDistortion, undistort_points
 from rigcal.calibration.grid.sift import FrameFeatures, detect_features
 
 _AXIAL_TOL = 1e-9

@@ -5,8 +5,8 @@ direction's 1 + Δ_rel (μ of the move's quadrant). δx, δy are translations: t
 import numpy as np
 
 from rigcal.calibration.errors import CalibrationInputError
-from rigcal.calibration.grid.paper_model import PaperModel
-from rigcal.calibration.grid.paper_pairs import rotation_2d
+from rigcal.calibration.grid.paper.model import PaperModel
+from rigcal.calibration.grid.paper.pairs import rotation_2d
 
 
 def _camera_map(model: PaperModel) -> np.ndarray:

@@ -1,11 +1,11 @@
 """Paper 000's model (Hao et al. 2023): Tables 1–3 from one capture (eq. 3–13).
 
 What the model is (the paper's errata and our reading of them: docs/paper-notes.md):
-- Table 1 — k, u0, v0 from line straightness (eq. 9, `paper_distortion`), H and its decomposition
+- Table 1 — k, u0, v0 from line straightness (eq. 9, `distortion`), H and its decomposition
   (eq. 5, 6, 10, `homography`) on the first frame with ruler lines.
 - Tables 2–3 — θ (eq. 11), Δ per direction (eq. 12) and μ per quadrant (eq. 13) from the registered
-  consecutive pairs (`paper_pairs`; registrations use undistorted keypoints, eq. 3 first).
-The compensation that uses the model (eq. 14–17) is `paper_compensation`.
+  consecutive pairs (`pairs`; registrations use undistorted keypoints, eq. 3 first).
+The compensation that uses the model (eq. 14–17) is `compensation`.
 """
 
 from collections.abc import Callable
@@ -15,8 +15,8 @@ import numpy as np
 
 from rigcal.calibration.errors import CalibrationDataError, CalibrationInputError
 from rigcal.calibration.grid.homography import decompose_homography, fit_ruler_homography
-from rigcal.calibration.grid.paper_distortion import fit_paper_distortion, undistort_points
-from rigcal.calibration.grid.paper_pairs import PairResult, measure_pair_terms, register_consecutive_pairs
+from rigcal.calibration.grid.paper.distortion import fit_paper_distortion, undistort_points
+from rigcal.calibration.grid.paper.pairs import PairResult, measure_pair_terms, register_consecutive_pairs
 from rigcal.calibration.jsonable import to_jsonable
 from rigcal.calibration.lines import extract_line_points
 
