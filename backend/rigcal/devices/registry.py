@@ -128,12 +128,12 @@ class RigRegistry:
         self._rigs = {rig.id: rig for rig in rigs}
         self._monitor: RigMonitor | None = None
 
-    def start(self, *, bus, poll_s: float = 2.0, live_rate_hz: float = 2.0, live_busy_rate_hz: float = 1.0) -> None:
+    def start(self, *, bus, poll_s: float = 2.0, live_rate_hz: float = 2.0) -> None:
         """Give each camera its live feed on the bus and start the idle poll (reads each stage once now)."""
         for rig in self._rigs.values():
             if rig.camera is not None and rig.feed is None:
                 rig.feed = LiveFeed(rig_id=rig.id, camera=rig.camera, bus=bus, rate_hz=live_rate_hz,
-                                    busy_rate_hz=live_busy_rate_hz, is_busy=partial(_held_by_job, rig.lease))
+                                    is_busy=partial(_held_by_job, rig.lease))
         self._monitor = RigMonitor(rigs=self.all(), interval_s=poll_s).start()
 
     def get(self, rig_id: str) -> Rig:

@@ -13,6 +13,7 @@ PP_PRIOR_FRACTION = 0.05
 PP_MAX_CORRELATION = 0.95    # multiple correlation with the camera map J above which pp is fixed
 PP_MAX_PRIOR_SHARE = 0.5     # posterior σ above this share of the prior σ: the data do not determine pp
 PP_FAR_SIGMAS = 2.0          # a principal point further from the centre than this many prior σ is reported
+WEAK_SIGMAS = 2.0            # an estimate within this many u of zero is not told from zero
 
 SHRINKABLE = ("k2", "k3", "p1", "p2") + LENS_TERMS["polynomial"] + (
     "scale_xp", "scale_xm", "scale_yp", "scale_ym", "backlash_x_um", "backlash_y_um", "squareness_rad")
@@ -82,12 +83,17 @@ def play_out_of_bounds(*, result: FitResult, fixed: dict) -> dict[int, tuple[int
     return out
 
 
+def is_weak(*, value: float, u: float) -> bool:
+    """Return whether an estimate cannot be told from zero (|value| < WEAK_SIGMAS × its u)."""
+    return abs(value) < WEAK_SIGMAS * u
+
+
 def weak_parameters(*, result: FitResult, fixed: dict) -> dict[str, tuple[float, str]]:
     """Return parameters the data cannot tell from zero (|value| < 2u), to be held at zero."""
     idx, x = result.layout.idx, result.x
     std = np.sqrt(np.clip(np.diag(result.cov), 0.0, None))
-    return {n: (0.0, f"|{x[idx[n]]:.3g}| < 2 × its u {std[idx[n]]:.2g}: not told from zero")
-            for n in SHRINKABLE if n in idx and n not in fixed and abs(x[idx[n]]) < 2.0 * std[idx[n]]}
+    return {n: (0.0, f"|{x[idx[n]]:.3g}| < {WEAK_SIGMAS:g} × its u {std[idx[n]]:.2g}: not told from zero")
+            for n in SHRINKABLE if n in idx and n not in fixed and is_weak(value=x[idx[n]], u=std[idx[n]])}
 
 
 def play_without_backlash(*, fixed: dict, idx: dict) -> dict[str, tuple[float, str]]:

@@ -35,10 +35,9 @@ def camera_gradient(*, x: np.ndarray) -> tuple[dict, np.ndarray]:
     return base, grad
 
 
-def _derived_with_uncertainty(x: np.ndarray, cov: np.ndarray) -> tuple[dict, dict]:
-    base, grad = camera_gradient(x=x)
+def _camera_uncertainty(grad: np.ndarray, cov: np.ndarray) -> dict:
     var = np.einsum("ij,jk,ik->i", grad, cov[:4, :4], grad)
-    return base, {key: float(np.sqrt(max(v, 0.0))) for key, v in zip(CAMERA_KEYS, var)}
+    return {key: float(np.sqrt(max(v, 0.0))) for key, v in zip(CAMERA_KEYS, var)}
 
 
 def _first_move_lost_motion(data: FitData, x: np.ndarray, cov: np.ndarray, idx: dict) -> tuple[dict, dict]:
@@ -81,9 +80,9 @@ def summarise_fit(*, data: FitData, final: FitResult, first: FitResult, fixed: d
             unmeasured[name] = "no observation of this capture depends on it"
     values = {name: float(x[k]) for k, name in enumerate(layout.names)}
     uncert = {name: (None if name in unmeasured else float(std[k])) for k, name in enumerate(layout.names)}
-    camera, camera_u = _derived_with_uncertainty(x, first.cov)
+    camera, camera_grad = camera_gradient(x=x)
     values.update(camera)
-    uncert.update(camera_u)
+    uncert.update(_camera_uncertainty(camera_grad, first.cov))
     values["squareness_deg"] = math.degrees(values["squareness_rad"])
     uncert["squareness_deg"] = None if uncert["squareness_rad"] is None else math.degrees(uncert["squareness_rad"])
     lost, lost_u = _first_move_lost_motion(data, x, first.cov, idx)
@@ -113,7 +112,7 @@ def summarise_fit(*, data: FitData, final: FitResult, first: FitResult, fixed: d
     warnings = build_warnings(data=data, final=final, pp=pp, selection=selection, unmeasured=unmeasured,
                               held=held, held_estimates=estimates, values=values, uncertainties=uncert,
                               stated_start_dir=stated_start_dir, scale_lens_r=stats["scale_lens_correlation"],
-                              camera_grad=camera_gradient(x=x)[1])
+                              camera_grad=camera_grad)
     return {"j_px_per_um": tuple(float(v) for v in x[:4]), "distortion": lens_from_vector(x, layout, data),
             "stage": stage, "repeat_sigma_um": values["repeat_sigma_um"], "width_px": data.width_px,
             "height_px": data.height_px, "ruler_in_view": data.has_ruler, "values": values, "uncertainties": uncert,

@@ -4,6 +4,7 @@ and the figures behind it."""
 
 import numpy as np
 
+from rigcal.calibration.grid.fit_checks import is_weak
 from rigcal.calibration.grid.fit_residuals import TAIL_NAMES
 from rigcal.calibration.grid.full_fit import FitData, FitResult
 from rigcal.calibration.lines import MAX_TILT_DEG as LINE_SEARCH_DEG
@@ -96,20 +97,19 @@ def scale_lens_correlation(*, fit: FitResult) -> float | None:
     Taken on the fit with every parameter free (the one the uncertainties come from): a term held afterwards
     because it was not told from zero was still free to carry the scale.
     """
-    final = fit
-    layout, free = final.layout, final.free
+    layout, free = fit.layout, fit.free
     scales = [layout.idx[n] for n in STAGE_SCALES if free[layout.idx[n]]]
     lens = [k for k in list(range(layout.lens.start, layout.lens.stop)) + [layout.idx["pp_u_px"],
                                                                            layout.idx["pp_v_px"]] if free[k]]
     if not scales or not lens:
         return None
-    g = np.zeros(len(final.x))
+    g = np.zeros(len(fit.x))
     g[scales] = 1.0 / len(scales)
-    var = float(g @ final.cov @ g)
+    var = float(g @ fit.cov @ g)
     if var <= 0:
         return None
-    c = final.cov[lens] @ g
-    inner = final.cov[np.ix_(lens, lens)]
+    c = fit.cov[lens] @ g
+    inner = fit.cov[np.ix_(lens, lens)]
     return float(np.sqrt(np.clip(c @ np.linalg.pinv(inner, rcond=1e-12, hermitian=True) @ c / var, 0.0, 1.0)))
 
 
@@ -208,10 +208,10 @@ def _held_backlash(held: dict, estimates: dict, repeat_sigma_um: float) -> list[
     out = []
     for axis in "xy":
         name = f"backlash_{axis}_um"
-        if name not in held or "not told from zero" not in held[name] or name not in estimates:
+        if name not in held or name not in estimates:
             continue
-        value, u = estimates[name]
-        if value <= repeat_sigma_um:
+        value, u = estimates[name]  # from the fit that still had it free, as weak_parameters judged it
+        if not is_weak(value=value, u=u) or value <= repeat_sigma_um:
             continue
         out.append(_warning("backlash_not_resolved", "warning",
                             f"the {axis} backlash is held at zero because the capture cannot tell it from zero "
@@ -245,7 +245,8 @@ def build_warnings(*, data: FitData, final: FitResult, pp: dict | None, selectio
     free (µm or as named); `scale_lens_r` is scale_lens_correlation of that fit; `camera_grad` the gradient of
     θ, µm/px and shear with respect to J's elements at the final fit.
     """
-    found = (_residual(data, final) + _geometry(data) + _correlated(final, data, camera_grad) + _scale_lens(scale_lens_r, data) + _ruler_unused(data, values)
+    found = (_residual(data, final) + _geometry(data) + _correlated(final, data, camera_grad)
+             + _scale_lens(scale_lens_r, data) + _ruler_unused(data, values)
              + _principal_point(pp, selection["chosen"])
              + _stage(unmeasured, held, values, uncertainties, stated_start_dir)
              + _held_backlash(held, held_estimates, values["repeat_sigma_um"]) + _lens(selection)
